@@ -1,0 +1,34 @@
+"""MJX environments and the one registry that names them.
+
+`make(name, **kwargs)` builds an env; `episode_length(env)` is its time limit T, enforced as a
+truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
+"""
+from __future__ import annotations
+
+import importlib
+
+# name -> (module, class, time limit T, constructor kwargs)
+_REGISTRY = {
+    "point_mass": ("envs.point_mass", "PointMass", 50, {}),
+    "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
+    "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
+    "thrower": ("envs.thrower", "Thrower", 100, {}),
+}
+_BRAX = {"halfcheetah": 1000, "walker2d": 1000, "humanoid": 1000, "hopper": 1000, "ant": 1000}
+
+NAMES = tuple(sorted(set(_REGISTRY) | set(_BRAX)))
+
+
+def make(name: str, **kwargs):
+  """The env called `name` (one of `NAMES`), with its time limit as `env.episode_length`."""
+  if name in _BRAX:
+    from brax import envs as brax_envs
+    env = brax_envs.get_environment(name, backend="mjx", **kwargs)
+    env.episode_length = _BRAX[name]
+    return env
+  if name not in _REGISTRY:
+    raise ValueError(f"env: unknown name {name!r}; allowed: {', '.join(NAMES)}")
+  module, cls, length, defaults = _REGISTRY[name]
+  env = getattr(importlib.import_module(module), cls)(**{**defaults, **kwargs})
+  env.episode_length = length
+  return env

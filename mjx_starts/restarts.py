@@ -1,0 +1,296 @@
+"""Reset-by-scatter: batched auto-resets from original starts or from a start-state buffer (SPEC §2).
+
+After every step, the envs that are done are replaced, in one branch-free operation (`jnp.where` over
+the state pytree), by an original start or a buffered start. Which one is decided per env slot:
+
+- mode ``slots`` (default): the first ``round(ratio * num_envs)`` slots always restart from the buffer,
+  so the share of experienced steps that stem from buffered starts is exactly `ratio` (paper 4.3);
+- mode ``episodes``: a Bernoulli(`ratio`) draw at each reset, so the share of *restarts* is `ratio`.
+
+`ratio` is a traced value: a sweep can `vmap` over it. Until the buffer holds `min_fill` states and
+`start_after` training steps have passed, buffer slots restart from original starts.
+
+Horizons are truncations, never terminations: an original start runs for the env's time limit T, a
+flat-buffer start for `buffer_horizon` steps, an episodic-buffer start from episodic step t for
+h = T - t steps (paper 4.3.2). Every transition carries the true final observation of its episode
+(`next_obs`, taken before the reset) so agents bootstrap from it on truncation.
+
+**Start pools.** Starts are not made on the spot: the state keeps two pools of `pool_size` ready
+starts, one of fresh `env.reset` draws and one of restored buffer samples. A done env takes the next
+unused row of its pool; after each step `refresh` rows of each pool are redrawn, round-robin, so
+every row is renewed at least every `pool_size / refresh` steps. An auto-reset thus costs a gather and a `where`, and the resets and restores run on
+`refresh` rows per step instead of on all envs, which keeps restarts below the cost of an env step.
+Original starts are fresh draws, never "the same first state forever"; a pool row is reused before it
+is renewed only when more than `refresh` envs per step take from one pool on average, and a buffered start
+may be up to `pool_size / refresh` steps stale with respect to the buffer.
+
+**Episodic bookkeeping.** With the episodic buffer, each env records its episode's states and rewards,
+and finished episodes go to `episodic.add_trajectories` with their origin (original start, or the
+class, trajectory, step and version of the buffered state they branched from), where the admission
+rule decides what is kept. The flat buffer is fed by the agent instead, since its priorities are the
+agent's TD errors: transitions carry the snapshot (`snap`) and episodic step (`t`) of each visited state.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Optional
+
+import chex
+import jax
+import jax.numpy as jnp
+
+from mjx_starts import snapshot
+
+BUFFERS = ("none", "flat", "episodic")
+MODES = ("slots", "episodes")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+  """Static restart settings; validated at construction."""
+
+  buffer: str = "none"
+  mode: str = "slots"
+  buffer_horizon: Optional[int] = None   # flat buffer: steps from a buffered start (None: T)
+  start_after: int = 0                   # training steps before buffered starts begin
+  min_fill: int = 1                      # states (flat) or trajectories (episodic) needed first
+  pool_size: Optional[int] = None        # ready starts per pool (None: num_envs)
+  refresh: Optional[int] = None          # pool rows redrawn per step (None: ceil(pool_size / 8))
+
+  def __post_init__(self):
+    if self.buffer not in BUFFERS:
+      raise ValueError(f"restarts.buffer: got {self.buffer!r}; allowed: {', '.join(BUFFERS)}")
+    if self.mode not in MODES:
+      raise ValueError(f"restarts.mode: got {self.mode!r}; allowed: {', '.join(MODES)}")
+    for name in ("buffer_horizon", "pool_size", "refresh"):
+      v = getattr(self, name)
+      if v is not None and (not isinstance(v, int) or v < 1):
+        raise ValueError(f"restarts.{name}: got {v!r}; allowed: a positive integer or None")
+    for name in ("start_after", "min_fill"):
+      v = getattr(self, name)
+      if not isinstance(v, int) or v < 0:
+        raise ValueError(f"restarts.{name}: got {v!r}; allowed: an integer >= 0")
+
+
+@chex.dataclass(frozen=True)
+class Origin:
+  """Where an episode started: class/trajectory/step/version of its buffered state, or -1s."""
+
+  class_id: jax.Array
+  traj_id: jax.Array
+  t0: jax.Array
+  version: jax.Array
+
+  @staticmethod
+  def original(shape) -> "Origin":
+    m = -jnp.ones(shape, jnp.int32)
+    return Origin(class_id=m, traj_id=m, t0=jnp.zeros(shape, jnp.int32), version=m)
+
+
+@chex.dataclass(frozen=True)
+class Pool:
+  """`pool_size` ready starts: env states with their episodic step, horizon and origin."""
+
+  env: Any
+  t: jax.Array
+  horizon: jax.Array
+  origin: Origin
+  cursor: jax.Array  # next unused row (mod pool_size)
+  fill: jax.Array    # next row to redraw (mod pool_size), round-robin
+
+
+@chex.dataclass(frozen=True)
+class State:
+  """Batched env states [num_envs, ...] with their episode bookkeeping and the start pools."""
+
+  env: Any
+  t: jax.Array            # [N] episodic step of the current state, counted from the original start
+  steps: jax.Array        # [N] steps since this episode's start
+  horizon: jax.Array      # [N] steps this episode may run before it is truncated
+  from_buffer: jax.Array  # [N] bool: this episode started from a buffered state
+  origin: Origin          # [N]
+  ep_return: jax.Array    # [N] undiscounted return so far
+  traj: Any               # episodic buffer only: {'states': Snapshot [N, T], 'rewards': [N, T]}, else None
+  originals: Pool
+  buffered: Pool
+  key: jax.Array
+
+
+class Restarter:
+  """Binds an env, a `Config`, a buffer namespace (from `mjx_starts.buffers`) and `num_envs`.
+
+  Pure functions over `State`: `init(key, buffer_state)` and
+  `step(state, action, buffer_state, ratio, train_steps) -> (state, transition, buffer_state)`.
+  """
+
+  def __init__(self, env, cfg: Config, num_envs: int, buffer=None):
+    if cfg.buffer != "none" and buffer is None:
+      raise ValueError(f"restarts.buffer is {cfg.buffer!r} but no buffer namespace was given")
+    if not isinstance(num_envs, int) or num_envs < 1:
+      raise ValueError(f"num_envs: got {num_envs!r}; allowed: a positive integer")
+    self.env, self.cfg, self.num_envs, self.buffer = env, cfg, num_envs, buffer
+    self.T = int(env.episode_length)
+    self.pool_size = cfg.pool_size or num_envs
+    self.refresh = min(self.pool_size, cfg.refresh or -(-self.pool_size // 8))
+    self.buffer_horizon = cfg.buffer_horizon or self.T
+
+  # ----------------------------------------------------------------------------------------------
+  def example_item(self, key=None):
+    """One unbatched buffer item of this env: {'snap': Snapshot, 't': int32} (flat) or a Snapshot."""
+    state = self.env.reset(jax.random.PRNGKey(0) if key is None else key)
+    snap = snapshot.take(self.env, state)
+    if self.cfg.buffer == "flat":
+      return {"snap": snap, "t": jnp.zeros((), jnp.int32)}
+    return snap
+
+  def _reset(self, key, n):
+    return jax.vmap(self.env.reset)(jax.random.split(key, n))
+
+  def init(self, key, buffer_state=None) -> State:
+    k_env, k_pool, k_next = jax.random.split(key, 3)
+    n, p = self.num_envs, self.pool_size
+    env_state = self._reset(k_env, n)
+    pool_env = self._reset(k_pool, p)
+    pool = Pool(env=pool_env, t=jnp.zeros(p, jnp.int32), horizon=jnp.full(p, self.T, jnp.int32),
+                origin=Origin.original(p), cursor=jnp.zeros((), jnp.int32), fill=jnp.zeros((), jnp.int32))
+    traj = None
+    if self.cfg.buffer == "episodic":
+      snap = snapshot.take(self.env, env_state)
+      traj = {"states": jax.tree.map(lambda x: jnp.zeros((n, self.T) + x.shape[1:], x.dtype), snap),
+              "rewards": jnp.zeros((n, self.T), jnp.float32)}
+    return State(env=env_state, t=jnp.zeros(n, jnp.int32), steps=jnp.zeros(n, jnp.int32),
+                 horizon=jnp.full(n, self.T, jnp.int32), from_buffer=jnp.zeros(n, bool),
+                 origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj,
+                 originals=pool, buffered=pool, key=k_next)
+
+  # ----------------------------------------------------------------------------------------------
+  def buffer_ready(self, buffer_state, train_steps):
+    """Whether buffered starts may be used: enough stored and `start_after` steps passed."""
+    if self.cfg.buffer == "none":
+      return jnp.zeros((), bool)
+    return (self.buffer.size(buffer_state) >= max(self.cfg.min_fill, 1)) & (train_steps >= self.cfg.start_after)
+
+  def buffer_slots(self, key, ratio):
+    """[N] bool: which done envs would restart from the buffer (mode `slots` or `episodes`)."""
+    ratio = jnp.asarray(ratio, jnp.float32)
+    if self.cfg.mode == "slots":
+      return jnp.arange(self.num_envs) < jnp.round(ratio * self.num_envs)
+    return jax.random.uniform(key, (self.num_envs,)) < ratio
+
+  def _take(self, pool: Pool, mask):
+    """Rows for the envs in `mask`, taken in order from the pool's cursor; returns (rows, pool)."""
+    rank = jnp.cumsum(mask) - 1
+    rows = (pool.cursor + rank) % self.pool_size
+    picked = jax.tree.map(lambda x: x[rows], (pool.env, pool.t, pool.horizon, pool.origin))
+    return picked, pool.replace(cursor=(pool.cursor + jnp.sum(mask)) % self.pool_size)
+
+  def _refresh_rows(self, pool: Pool):
+    """The rows redrawn this step and the pool with its fill pointer advanced."""
+    rows = (pool.fill + jnp.arange(self.refresh)) % self.pool_size
+    return rows, pool.replace(fill=(pool.fill + self.refresh) % self.pool_size)
+
+  def _sample_buffered(self, key, buffer_state, template):
+    """`refresh` starts restored from buffer samples into `template` (fresh original starts)."""
+    k = self.refresh
+    if self.cfg.buffer == "flat":
+      items, _, _ = self.buffer.sample(buffer_state, key, k)
+      snap, t = items["snap"], items["t"]
+      horizon = jnp.full(k, self.buffer_horizon, jnp.int32)
+      origin = Origin.original(k)
+    else:
+      snap, t, info = self.buffer.sample(buffer_state, key, k)
+      t = t.astype(jnp.int32)
+      horizon = info["h"].astype(jnp.int32)
+      origin = Origin(class_id=info["class_id"].astype(jnp.int32), traj_id=info["traj_id"].astype(jnp.int32),
+                      t0=t, version=info["version"].astype(jnp.int32))
+    return snapshot.restore(self.env, template, snap, batch_dims=1), t, horizon, origin
+
+  def _refill(self, key, state: State, buffer_state, train_steps):
+    """Redraw the next `refresh` rows of both pools."""
+    k_orig, k_buf = jax.random.split(key)
+    fresh = self._reset(k_orig, self.refresh)
+    rows, p = self._refresh_rows(state.originals)
+    zeros = jnp.zeros(self.refresh, jnp.int32)
+    originals = p.replace(
+        env=jax.tree.map(lambda a, b: a.at[rows].set(b), p.env, fresh),
+        t=p.t.at[rows].set(zeros), horizon=p.horizon.at[rows].set(self.T),
+        origin=jax.tree.map(lambda a, b: a.at[rows].set(b), p.origin, Origin.original(self.refresh)))
+    if self.cfg.buffer == "none":
+      return originals, state.buffered
+    restored, t, horizon, origin = self._sample_buffered(k_buf, buffer_state, fresh)
+    # An empty buffer yields meaningless samples: keep those rows valid original starts until it fills.
+    ready = self.buffer_ready(buffer_state, train_steps)
+    new = jax.tree.map(lambda r, f: jnp.where(_bcast(ready, r), r, f),
+                       (restored, t, horizon, origin),
+                       (fresh, zeros, jnp.full(self.refresh, self.T, jnp.int32), Origin.original(self.refresh)))
+    rows, b = self._refresh_rows(state.buffered)
+    env, t, horizon, origin = jax.tree.map(lambda a, v: a.at[rows].set(v), (b.env, b.t, b.horizon, b.origin), new)
+    return originals, b.replace(env=env, t=t, horizon=horizon, origin=origin)
+
+  # ----------------------------------------------------------------------------------------------
+  def step(self, state: State, action, buffer_state=None, ratio=0.0, train_steps=0):
+    """One env step with auto-reset. Returns (state, transition, buffer_state).
+
+    transition: obs, action, reward, next_obs (true final observation), terminated, truncated,
+    done (float32 [N]), from_buffer (bool [N]), episode_return / episode_length (valid where done),
+    metrics (the env's, at the step), t [N] and, with the flat buffer, snap (Snapshot [N]) of the
+    state acted in.
+    """
+    k_slots, k_refill, k_next = jax.random.split(state.key, 3)
+    pre = state.env
+    nxt = jax.vmap(self.env.step)(pre, action)
+    steps = state.steps + 1
+    terminated = nxt.done > 0
+    truncated = (steps >= state.horizon) & ~terminated
+    done = terminated | truncated
+    ep_return = state.ep_return + nxt.reward
+
+    transition = {
+        "obs": pre.obs, "action": action, "reward": nxt.reward, "next_obs": nxt.obs,
+        "terminated": terminated.astype(jnp.float32), "truncated": truncated.astype(jnp.float32),
+        "done": done.astype(jnp.float32), "from_buffer": state.from_buffer,
+        "episode_return": ep_return, "episode_length": steps, "metrics": nxt.metrics, "t": state.t,
+    }
+    traj = state.traj
+    if self.cfg.buffer == "flat":
+      transition["snap"] = snapshot.take(self.env, pre)
+    elif self.cfg.buffer == "episodic":
+      idx = jnp.arange(self.num_envs)
+      pos = jnp.minimum(state.steps, self.T - 1)
+      traj = {"states": jax.tree.map(lambda a, v: a.at[idx, pos].set(v), traj["states"],
+                                     snapshot.take(self.env, pre)),
+              "rewards": traj["rewards"].at[idx, pos].set(nxt.reward)}
+      o = state.origin
+      buffer_state = self.buffer.add_trajectories(buffer_state, {
+          "states": traj["states"], "rewards": traj["rewards"], "length": steps, "valid": done,
+          "class_id": o.class_id, "traj_id": o.traj_id, "t0": o.t0, "version": o.version})
+
+    # Who restarts from where.
+    ready = self.buffer_ready(buffer_state, train_steps)
+    take_buf = done & self.buffer_slots(k_slots, ratio) & ready
+    take_orig = done & ~take_buf
+    (o_env, o_t, o_h, o_origin), originals = self._take(state.originals, take_orig)
+    (b_env, b_t, b_h, b_origin), buffered = self._take(state.buffered, take_buf)
+
+    def pick(cur, orig, buf):
+      return jax.tree.map(lambda c, o, b: jnp.where(_bcast(take_orig, c), o, jnp.where(_bcast(take_buf, c), b, c)),
+                          cur, orig, buf)
+
+    env = pick(nxt, o_env, b_env)
+    new = state.replace(
+        env=env,
+        t=pick(state.t + 1, o_t, b_t),
+        steps=jnp.where(done, 0, steps),
+        horizon=pick(state.horizon, o_h, b_h),
+        from_buffer=jnp.where(done, take_buf, state.from_buffer),
+        origin=pick(state.origin, o_origin, b_origin),
+        ep_return=jnp.where(done, 0.0, ep_return),
+        traj=traj, originals=originals, buffered=buffered, key=k_next)
+    originals, buffered = self._refill(k_refill, new, buffer_state, train_steps)
+    return new.replace(originals=originals, buffered=buffered), transition, buffer_state
+
+
+def _bcast(mask, x):
+  """`mask` [N] (or a scalar) broadcast against `x` [N, ...]."""
+  mask = jnp.asarray(mask)
+  return mask.reshape(mask.shape + (1,) * (jnp.ndim(x) - mask.ndim))

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 
 __all__ = [
-    "SumTree", "init", "set", "get", "total", "sample", "leaves", "capacity", "rebuild",
+    "SumTree", "init", "set", "get", "total", "sample", "find", "leaves", "capacity", "rebuild",
 ]
 
 
@@ -73,7 +73,7 @@ def _levels(leaf_values: jax.Array) -> jax.Array:
     """The heap array [2 * cap] of pairwise sums over ``leaf_values`` [cap]."""
     levels = [leaf_values]
     while levels[-1].shape[0] > 1:
-        levels.append(levels[-1].reshape(-1, 2).sum(axis=1))
+        levels.append(levels[-1][0::2] + levels[-1][1::2])
     return jnp.concatenate([jnp.zeros((1,), jnp.float32)] + levels[::-1])
 
 
@@ -132,11 +132,20 @@ def sample(tree: SumTree, key: jax.Array, n: int) -> jax.Array:
     sum, so a zero leaf is never returned even when rounding puts the point at a stratum or tree
     edge. Requires ``total(tree) > 0`` (otherwise the result is meaningless: index ``cap - 1``).
     """
+    u = (jnp.arange(n, dtype=jnp.float32) + jax.random.uniform(key, (n,), jnp.float32)) / n
+    return find(tree, u * total(tree))
+
+
+def find(tree: SumTree, u: jax.Array) -> jax.Array:
+    """The leaf [...] int32 where the running sum of leaves crosses ``u`` [...] (the descent).
+
+    Goes right when ``u >= left`` and the right child is positive, or when the left child is zero;
+    so it only enters subtrees with a positive sum and never ends on a zero leaf (given
+    ``total > 0``), whatever rounding does to ``u``. Monotone in ``u``.
+    """
     cap = capacity(tree)
     nodes = tree.nodes
-    u = (jnp.arange(n, dtype=jnp.float32) + jax.random.uniform(key, (n,), jnp.float32)) / n
-    u = u * nodes[1]
-    node = jnp.ones((n,), jnp.int32)
+    node = jnp.ones(jnp.shape(u), jnp.int32)
     for _ in range(cap.bit_length() - 1):
         left, right = nodes[2 * node], nodes[2 * node + 1]
         go_right = (left <= 0.0) | ((u >= left) & (right > 0.0))

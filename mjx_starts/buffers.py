@@ -90,8 +90,9 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
       order carries no information. Never returns an empty slot once ``can_sample``; before that
       the output is meaningless (check ``can_sample``).
     - ``update_priorities(state, idx, td_errors) -> state``: ``idx`` [K], ``td_errors`` [K];
-      duplicates: the last occurrence wins; indices of empty slots are ignored. A no-op for a
-      uniform buffer.
+      duplicates: the last occurrence wins (and only the winner counts towards the maximum
+      priority); indices of empty slots are ignored. A stale index (its slot overwritten since it
+      was sampled) updates the new occupant, as in PER. A no-op for a uniform buffer.
     - ``size(state)``: filled slots; ``can_sample(state)``: ``size > 0``.
     - ``priority(delta)``: ``(|delta| + eps) ** alpha``, the stored value.
     """
@@ -160,12 +161,10 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
             return state
         idx = jnp.asarray(idx, jnp.int32).reshape(-1)
         idx = jnp.where((idx >= 0) & (idx < state.count), idx, -1)
-        p = priority(jnp.reshape(td_errors, idx.shape))
-        seen = jnp.max(jnp.where(idx >= 0, p, 0.0), initial=0.0)
-        return state.replace(
-            tree=sum_tree.set(state.tree, idx, p),
-            max_priority=jnp.maximum(state.max_priority, seen),
-        )
+        tree = sum_tree.set(state.tree, idx, priority(jnp.reshape(td_errors, idx.shape)))
+        # What was stored: a duplicate overwritten within the call was never a priority.
+        seen = jnp.max(jnp.where(idx >= 0, sum_tree.get(tree, idx), 0.0), initial=0.0)
+        return state.replace(tree=tree, max_priority=jnp.maximum(state.max_priority, seen))
 
     def size(state):
         return state.count

@@ -31,6 +31,9 @@ __all__ = [
 ]
 
 
+PATH_MIN_RATIO = 1024  # "auto" set: the path update wins on CPU from cap / B of about this on
+
+
 class SumTree(NamedTuple):
     """Heap-ordered sums: ``nodes`` [2 * cap] float32; leaves at ``nodes[cap:]``; root ``nodes[1]``."""
 
@@ -83,7 +86,10 @@ def rebuild(tree: SumTree) -> SumTree:
 
 
 def _last_wins(cap: int, idx: jax.Array) -> jax.Array:
-    """Positions of ``idx`` [B] to write: invalid ones and all but the last duplicate map to ``cap``."""
+    """Positions of ``idx`` [B] to write: invalid ones and all but the last duplicate map to ``cap``.
+
+    O(cap) scratch: a scatter-max of batch positions (max commutes, so it is deterministic).
+    """
     valid = (idx >= 0) & (idx < cap)
     safe = jnp.where(valid, idx, cap)
     pos = jnp.arange(idx.shape[0], dtype=jnp.int32)
@@ -91,29 +97,42 @@ def _last_wins(cap: int, idx: jax.Array) -> jax.Array:
     return jnp.where(valid & (last[safe] == pos), safe, cap)
 
 
+def _last_wins_sorted(cap: int, idx: jax.Array) -> jax.Array:
+    """As ``_last_wins`` in O(B log B), independent of cap: a stable sort groups duplicates."""
+    safe = jnp.where((idx >= 0) & (idx < cap), idx, cap)
+    order = jnp.argsort(safe, stable=True)
+    s = safe[order]
+    last = jnp.concatenate([s[1:] != s[:-1], jnp.ones((1,), bool)])
+    return jnp.full(idx.shape, cap, jnp.int32).at[order].set(
+        jnp.where(last, s, cap), unique_indices=True)
+
+
 def set(tree: SumTree, idx: jax.Array, values: jax.Array, *, method: str = "auto") -> SumTree:
     """Write ``values`` [B] at leaves ``idx`` [B]; duplicates: the last occurrence wins.
 
-    Parents are recomputed from their children, never patched by deltas (no float32 drift).
-    ``method`` picks how, with the same bits either way: ``"path"`` recomputes only the ancestors
-    of the written leaves, level by level (O(B log cap)); ``"rebuild"`` recomputes all levels
-    (O(cap), one reduction per level); ``"auto"`` (static, from the shapes) takes ``"path"`` when
-    ``B * log2(cap) * 8 < cap``, which was the faster side on CPU (see benchmarks/README.md).
+    Parents are recomputed from their children, never patched by deltas (no float32 drift), so
+    the result is bit-identical to ``rebuild`` whatever ``method`` (static) does:
+    ``"rebuild"`` recomputes every level from the leaves (O(cap), one fused add per level);
+    ``"path"`` recomputes only the written leaves' ancestors, level by level (O(B log B + B log
+    cap), a sort and one small gather/scatter per level); ``"auto"`` (default) takes ``"path"``
+    only on a CPU backend when ``cap >= PATH_MIN_RATIO * B``, where it measured faster on 2 CPU
+    cores (benchmarks/README.md), and ``"rebuild"`` otherwise (SPEC §2: never slower on an H100).
     """
     cap = capacity(tree)
     idx = jnp.asarray(idx, jnp.int32).reshape(-1)
     values = jnp.broadcast_to(jnp.asarray(values, jnp.float32).reshape(-1), idx.shape)
     values = jnp.maximum(values, 0.0)
-    target = _last_wins(cap, idx)
-    new_leaves = leaves(tree).at[target].set(values, mode="drop", unique_indices=False)
     depth = cap.bit_length() - 1
     if method == "auto":
-        method = "path" if idx.shape[0] * max(depth, 1) * 8 < cap else "rebuild"
+        on_cpu = jax.default_backend() == "cpu"
+        method = "path" if on_cpu and cap >= PATH_MIN_RATIO * idx.shape[0] else "rebuild"
     if method == "rebuild":
-        return SumTree(_levels(new_leaves))
+        target = _last_wins(cap, idx)
+        return SumTree(_levels(leaves(tree).at[target].set(values, mode="drop")))
     if method != "path":
         raise ValueError(f"unknown sum_tree.set method {method!r}")
-    nodes = tree.nodes.at[cap:].set(new_leaves)
+    target = _last_wins_sorted(cap, idx)
+    nodes = tree.nodes.at[cap + target].set(values, mode="drop")  # dropped: cap + cap
     node = jnp.where(target < cap, target + cap, 0)
     for _ in range(depth):
         node = node // 2

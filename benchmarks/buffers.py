@@ -1,0 +1,224 @@
+"""Time the prioritized flat start buffer against flashbax's prioritised flat buffer.
+
+    python benchmarks/buffers.py            # capacities 2^14..2^20, batches 256..4096
+    python benchmarks/buffers.py --quick    # a small subset (about a minute on 2 CPU cores)
+
+Each op is jitted on its own (state donated, as a training loop would), timed with
+``block_until_ready`` and reported as the median of ``--repeats`` calls after a warm-up; ``fused``
+is add + sample + update_priorities inside one jit, which is how training uses the buffer. The item
+is a small MJX-like snapshot (qpos, qvel, qacc_warmstart [9], ctrl [4], goal [3], time, t: 35
+float32 + 1 int32). flashbax (a benchmark-only dependency, ``pip install flashbax==0.1.3
+--no-deps``) is timed in the same run when it imports. A second table compares the two drift-free
+ways ``sum_tree.set`` recomputes parents (``path`` vs ``rebuild``).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+from mjx_starts import buffers, sum_tree  # noqa: E402
+
+try:
+    import flashbax  # noqa: E402
+except Exception as err:  # noqa: BLE001 - any import failure means "skip flashbax"
+    flashbax, FBX_ERROR = None, f"{type(err).__name__}: {err}"
+else:
+    FBX_ERROR = None
+
+EXAMPLE = {
+    "qpos": jnp.zeros(9), "qvel": jnp.zeros(9), "qacc_warmstart": jnp.zeros(9),
+    "ctrl": jnp.zeros(4), "goal": jnp.zeros(3), "time": jnp.zeros(()), "t": jnp.zeros((), jnp.int32),
+}
+ALPHA, EPS = 0.4, 1e-6
+
+
+def batch_items(key, b):
+    keys = jax.random.split(key, len(EXAMPLE))
+    return {k: jax.random.normal(kk, (b,) + v.shape).astype(v.dtype)
+            for kk, (k, v) in zip(keys, EXAMPLE.items())}
+
+
+def timeit(fn, args_fn, repeats):
+    """Median seconds of ``fn(*args_fn())`` (args made fresh per call, outside the timing)."""
+    jax.block_until_ready(fn(*args_fn()))
+    times = []
+    for _ in range(repeats):
+        args = args_fn()
+        jax.block_until_ready(args)
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def jit_donating(fn):
+    """jit with the state (first argument) donated, so updates happen in place."""
+    return jax.jit(fn, donate_argnums=0)
+
+
+class Stateful:
+    """Holds a donated state across calls: ``call(*extra)`` runs ``state = fn(state, *extra)``."""
+
+    def __init__(self, state):
+        self.state = state
+
+
+def bench_ours(cap, b, repeats, key):
+    buf = buffers.flat(cap, prioritized=True, alpha=ALPHA, eps=EPS)
+    items = batch_items(key, b)
+    td = jax.random.normal(key, (b,))
+    init = jax.jit(buf.init)
+    add = jax.jit(buf.add, donate_argnums=0)
+    sample = jax.jit(lambda s, k: buf.sample(s, k, b)[:2])
+    update = jax.jit(buf.update_priorities, donate_argnums=0)
+
+    @jit_donating
+    def fused(s, k, it, d):
+        s = buf.add(s, it, d)
+        out, idx, probs = buf.sample(s, k, b)
+        return buf.update_priorities(s, idx, d * probs), out
+
+    holder = Stateful(init(EXAMPLE))
+    for i in range(max(1, cap // b)):  # fill the buffer once
+        holder.state = add(holder.state, items, td + i)
+    res = {"init": timeit(init, lambda: (EXAMPLE,), repeats)}
+
+    def step_add():
+        holder.state = add(holder.state, items, td)
+        return holder.state
+
+    def step_update():
+        holder.state = update(holder.state, idx, td)
+        return holder.state
+
+    def step_fused(k):
+        holder.state, out = fused(holder.state, k, items, td)
+        return out
+
+    res["add"] = timeit(step_add, lambda: (), repeats)
+    keys = iter(jax.random.split(key, 10 * repeats + 10))
+    res["sample"] = timeit(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
+    idx = sample(holder.state, next(keys))[1]
+    res["update"] = timeit(step_update, lambda: (), repeats)
+    res["fused"] = timeit(step_fused, lambda: (next(keys),), repeats)
+    return res
+
+
+def bench_flashbax(cap, b, repeats, key):
+    buf = flashbax.make_prioritised_flat_buffer(
+        max_length=cap, min_length=1, sample_batch_size=b, add_batch_size=b,
+        priority_exponent=ALPHA, device="cpu")
+    items = batch_items(key, b)
+    pri = jnp.abs(jax.random.normal(key, (b,))) + EPS
+    init = jax.jit(buf.init)
+    add = jax.jit(buf.add, donate_argnums=0)
+    sample = jax.jit(lambda s, k: (lambda o: (o.experience, o.indices))(buf.sample(s, k)))
+    update = jax.jit(buf.set_priorities, donate_argnums=0)
+
+    @jit_donating
+    def fused(s, k, it, p):
+        s = buf.add(s, it)
+        out = buf.sample(s, k)
+        return buf.set_priorities(s, out.indices, p * out.probabilities + EPS), out.experience
+
+    holder = Stateful(init(EXAMPLE))
+    for _ in range(max(1, cap // b)):
+        holder.state = add(holder.state, items)
+    res = {"init": timeit(init, lambda: (EXAMPLE,), repeats)}
+
+    def step_add():
+        holder.state = add(holder.state, items)
+        return holder.state
+
+    def step_update():
+        holder.state = update(holder.state, idx, pri)
+        return holder.state
+
+    def step_fused(k):
+        holder.state, out = fused(holder.state, k, items, pri)
+        return out
+
+    res["add"] = timeit(step_add, lambda: (), repeats)
+    keys = iter(jax.random.split(key, 10 * repeats + 10))
+    res["sample"] = timeit(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
+    idx = sample(holder.state, next(keys))[1]
+    res["update"] = timeit(step_update, lambda: (), repeats)
+    res["fused"] = timeit(step_fused, lambda: (next(keys),), repeats)
+    return res
+
+
+def bench_tree_set(cap, b, repeats, key):
+    idx = jax.random.randint(key, (b,), 0, cap)
+    vals = jax.random.uniform(key, (b,))
+    out = {}
+    for method in ("path", "rebuild"):
+        fn = jax.jit(lambda t, i, v, m=method: sum_tree.set(t, i, v, method=m), donate_argnums=0)
+        holder = Stateful(sum_tree.init(cap))
+
+        def step():
+            holder.state = fn(holder.state, idx, vals)
+            return holder.state
+
+        out[method] = timeit(step, lambda: (), repeats)
+    return out
+
+
+def fmt_us(s):
+    return f"{s * 1e6:9.0f}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="capacities 2^14, 2^16; batch 256")
+    ap.add_argument("--log2-caps", type=int, nargs="+", default=None)
+    ap.add_argument("--batches", type=int, nargs="+", default=None)
+    ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--no-flashbax", action="store_true")
+    args = ap.parse_args()
+    caps = args.log2_caps or ([14, 16] if args.quick else [14, 16, 18, 20])
+    batches = args.batches or ([256] if args.quick else [256, 1024, 4096])
+    repeats = args.repeats or (10 if args.quick else 30)
+    use_fbx = flashbax is not None and not args.no_flashbax
+
+    print(f"jax {jax.__version__} on {jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores); median of {repeats}; microseconds per call")
+    if flashbax is None:
+        print(f"flashbax not importable ({FBX_ERROR}); timing ours only")
+    ops = ("init", "add", "sample", "update", "fused")
+    head = f"{'capacity':>9} {'batch':>6} " + " ".join(f"{o:>9}" for o in ops)
+    if use_fbx:
+        head += "   " + " ".join(f"{'fbx ' + o:>10}" for o in ops) + "   ours/fbx: " + " ".join(
+            f"{o:>6}" for o in ops)
+    print(head)
+    key = jax.random.key(0)
+    for lc in caps:
+        for b in batches:
+            if b > 2 ** lc:
+                continue
+            ours = bench_ours(2 ** lc, b, repeats, key)
+            line = f"{'2^' + str(lc):>9} {b:>6} " + " ".join(fmt_us(ours[o]) for o in ops)
+            if use_fbx:
+                fbx = bench_flashbax(2 ** lc, b, repeats, key)
+                line += "   " + " ".join(f"{fbx[o] * 1e6:10.0f}" for o in ops) + "             " + " ".join(
+                    f"{ours[o] / fbx[o]:6.2f}" for o in ops)
+            print(line, flush=True)
+
+    print("\nsum_tree.set, parents recomputed (bit-identical results): path vs full rebuild, us")
+    print(f"{'capacity':>9} {'batch':>6} {'path':>9} {'rebuild':>9} {'path/rebuild':>13}")
+    for lc in caps:
+        for b in batches:
+            t = bench_tree_set(2 ** lc, b, repeats, key)
+            print(f"{'2^' + str(lc):>9} {b:>6} {fmt_us(t['path'])} {fmt_us(t['rebuild'])} "
+                  f"{t['path'] / t['rebuild']:13.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""FetchReach (paper 5.1.1) as a lean MJX environment.
+
+Task: move the gripper to a goal sampled uniformly in a 0.3 m cube centred on the initial gripper
+position (Gym's ``target_range`` 0.15). The paper's modification holds: the start is never solved
+(a goal within ``distance_threshold`` of the gripper is resampled). Reward −1 for every step that
+ends with the gripper farther than 0.05 from the goal, 0 otherwise; no terminal states (``done`` is
+always 0); the 50-step time limit is ``episode_length``, enforced by the restarts wrapper, not here.
+
+Physics (``fetch_reach.xml``): a 3-DoF Cartesian gripper on slide joints driven by position servos
+plus two slide fingers, instead of Gym's mocap-welded 7-DoF arm (the arm is a static silhouette for
+rendering). This keeps what the agent sees — a gripper that follows a displacement command of up to
+5 cm per step — at a fraction of the cost: 5 DoFs, no contacts, no constraints, gravity off, 4 Euler
+substeps of 10 ms per 40 ms env step. The position servo (kp 5000, damping 140, 1 kg) reaches
+~80 % of a commanded displacement within one env step and settles in two.
+
+Action ``[4]`` in [−1, 1]: ``a[:3] * 0.05`` m is added to the *current* gripper position to form the
+servo target (clipped to a ±0.25 m workspace, as Gym adds the scaled action to the gripper position
+to set the mocap target); ``a[3]`` opens (+1) or closes (−1) the fingers (no effect on the reward).
+
+Observation ``[13]`` (float32): gripper position (3, world frame), gripper velocity (3), finger
+positions (2), finger velocities (2), goal (3).
+
+``state.info``: ``goal [3]`` (the only episode state the reward and observation read besides
+``mjx.Data``). ``state.metrics``: ``success`` (1.0 when the gripper is within 0.05 of the goal after
+this step; episode success = its value at the last step), ``distance``.
+
+Measured (2 CPU cores, ``benchmarks/envs.py``; see ``benchmarks/README.md``): a uniform-random
+policy succeeds in 0.9 % of episodes (at the last step), the zero policy in 0 %.
+"""
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+_XML = os.path.join(os.path.dirname(__file__), "fetch_reach.xml")
+
+
+class FetchReach(Env):
+  """Reach a random 3-D goal with a Fetch-like gripper; sparse −1/0 reward (paper 5.1.1)."""
+
+  episode_length = 50
+
+  def __init__(
+    self,
+    n_substeps: int = 4,
+    action_scale: float = 0.05,
+    target_range: float = 0.15,
+    distance_threshold: float = 0.05,
+    num_goal_draws: int = 8,
+  ):
+    self.mj_model = mujoco.MjModel.from_xml_path(_XML)
+    self.sys = mjx.put_model(self.mj_model)
+    self.n_substeps = n_substeps
+    self.action_scale = action_scale
+    self.target_range = target_range
+    self.distance_threshold = distance_threshold
+    self.num_goal_draws = num_goal_draws
+    self.dt = float(self.mj_model.opt.timestep) * n_substeps
+    self._grip_site = self.mj_model.site("grip").id
+    self._origin = jnp.asarray(self.mj_model.body("gripper").pos, jnp.float32)
+    self._workspace = jnp.asarray(self.mj_model.actuator_ctrlrange[:3, 1], jnp.float32)
+    self._finger_open = float(self.mj_model.actuator_ctrlrange[3, 1])
+
+  # --- brax.envs.base.Env ---------------------------------------------------------------------
+  @property
+  def observation_size(self) -> int:
+    return 13
+
+  @property
+  def action_size(self) -> int:
+    return 4
+
+  @property
+  def backend(self) -> str:
+    return "mjx"
+
+  def reset(self, rng: jax.Array) -> State:
+    """Fixed initial robot pose; goal uniform in the cube, resampled while already solved."""
+    data = mjx.make_data(self.sys)
+    data = data.replace(ctrl=jnp.zeros_like(data.ctrl).at[3:].set(self._finger_open))
+    data = mjx.forward(self.sys, data)
+    grip = data.site_xpos[self._grip_site]
+    goal = self._sample_goal(rng, grip)
+    data = data.replace(mocap_pos=data.mocap_pos.at[0].set(goal))
+    info = {"goal": goal}
+    dist = jnp.linalg.norm(grip - goal)
+    zero = jnp.zeros((), jnp.float32)
+    metrics = {"success": (dist <= self.distance_threshold).astype(jnp.float32), "distance": dist}
+    return State(data, self._obs(data, goal), zero, zero, metrics, info)
+
+  def step(self, state: State, action: jax.Array) -> State:
+    data = state.pipeline_state
+    goal = state.info["goal"]
+    action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
+    target = data.qpos[:3] + self.action_scale * action[:3]
+    target = jnp.clip(target, -self._workspace, self._workspace)
+    fingers = jnp.full((2,), self._finger_open * action[3])
+    data = data.replace(ctrl=jnp.concatenate([target, fingers]))
+    data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
+    dist = jnp.linalg.norm(data.site_xpos[self._grip_site] - goal).astype(jnp.float32)
+    success = (dist <= self.distance_threshold).astype(jnp.float32)
+    reward = success - 1.0
+    metrics = {"success": success, "distance": dist}
+    return state.replace(
+      pipeline_state=data,
+      obs=self._obs(data, goal),
+      reward=reward,
+      done=jnp.zeros((), jnp.float32),
+      metrics=metrics,
+    )
+
+  # --- helpers --------------------------------------------------------------------------------
+  def _sample_goal(self, rng: jax.Array, grip: jax.Array) -> jax.Array:
+    """First of ``num_goal_draws`` uniform draws that is not solved; if all are (p < 1e-13),
+    the last draw pushed out radially to 1.2 × the threshold. Branch-free, vmap-safe."""
+    offsets = jax.random.uniform(
+      rng, (self.num_goal_draws, 3), jnp.float32, -self.target_range, self.target_range
+    )
+    norms = jnp.linalg.norm(offsets, axis=-1)
+    ok = norms > self.distance_threshold
+    first = jnp.argmax(ok)
+    fallback_dir = offsets[-1] / jnp.maximum(norms[-1], 1e-6)
+    fallback_dir = jnp.where(norms[-1] > 1e-6, fallback_dir, jnp.array([1.0, 0.0, 0.0]))
+    fallback = 1.2 * self.distance_threshold * fallback_dir
+    offset = jnp.where(jnp.any(ok), offsets[first], fallback)
+    return (grip + offset).astype(jnp.float32)
+
+  def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:
+    return jnp.concatenate(
+      [
+        data.site_xpos[self._grip_site],
+        data.qvel[:3],
+        data.qpos[3:5],
+        data.qvel[3:5],
+        goal,
+      ]
+    ).astype(jnp.float32)

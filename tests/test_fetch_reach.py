@@ -1,0 +1,111 @@
+"""FetchReach: unsolved starts, the −1/0 distance rule, no terminations, exact snapshots, jit/vmap."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.fetch_reach import FetchReach
+from mjx_starts import snapshot
+
+N = 64
+
+
+@pytest.fixture(scope="module")
+def env():
+  return FetchReach()
+
+
+@pytest.fixture(scope="module")
+def fns(env):
+  reset = jax.jit(jax.vmap(env.reset))
+  step = jax.jit(jax.vmap(env.step))
+
+  @jax.jit
+  def rollout(state, actions):  # actions [K, N, 4] -> per-step (qpos, qvel, obs, reward, done)
+    def body(s, a):
+      s = jax.vmap(env.step)(s, a)
+      return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
+    return jax.lax.scan(body, state, actions)
+
+  return reset, step, rollout
+
+
+def _actions(key, k, n=N):
+  return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
+
+
+def test_sizes_and_dtypes(env, fns):
+  reset, step, _ = fns
+  s = reset(jax.random.split(jax.random.PRNGKey(0), N))
+  assert s.obs.shape == (N, env.observation_size) == (N, 13)
+  assert env.action_size == 4 and env.episode_length == 50 and env.backend == "mjx"
+  s = step(s, _actions(jax.random.PRNGKey(1), 1)[0])
+  for x in (s.obs, s.reward, s.done, *s.metrics.values()):
+    assert x.dtype == jnp.float32
+  assert s.reward.shape == s.done.shape == (N,)
+  assert s.info["goal"].shape == (N, 3)
+
+
+def test_start_never_solved():
+  env = FetchReach()
+  keys = jax.random.split(jax.random.PRNGKey(3), 20000)
+  s = jax.jit(jax.vmap(env.reset))(keys)
+  grip, goal = s.obs[:, :3], s.info["goal"]
+  dist = np.linalg.norm(np.asarray(grip - goal), axis=-1)
+  assert dist.min() > env.distance_threshold
+  assert np.all(np.asarray(s.metrics["success"]) == 0.0)
+  offset = np.asarray(goal - grip)
+  assert np.all(np.abs(offset) <= env.target_range + 1e-6)
+  # Uniform in the cube: every octant is used, the spread is that of U(-0.15, 0.15).
+  assert abs(offset.std() - 0.3 / np.sqrt(12)) < 0.005
+
+
+def test_goal_fallback_is_not_solved():
+  env = FetchReach(num_goal_draws=1, target_range=0.01)  # every draw is within the threshold
+  s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 256))
+  dist = np.linalg.norm(np.asarray(s.obs[:, :3] - s.info["goal"]), axis=-1)
+  assert dist.min() > env.distance_threshold
+
+
+def test_reward_is_distance_rule_and_never_done(env, fns):
+  reset, _, rollout = fns
+  s = reset(jax.random.split(jax.random.PRNGKey(4), N))
+  # Move greedily toward the goal so that both reward values occur.
+  def greedy(s, _):
+    a = jnp.clip((s.info["goal"] - s.obs[:, :3]) / env.action_scale, -1, 1)
+    a = jnp.concatenate([a, jnp.ones((N, 1))], axis=-1)
+    s = jax.vmap(env.step)(s, a)
+    return s, (s.obs[:, :3], s.info["goal"], s.reward, s.done, s.metrics["success"])
+  _, (grip, goal, reward, done, success) = jax.jit(lambda s: jax.lax.scan(greedy, s, None, length=20))(s)
+  dist = np.linalg.norm(np.asarray(grip - goal), axis=-1)
+  expected = np.where(dist > 0.05, -1.0, 0.0)
+  np.testing.assert_array_equal(np.asarray(reward), expected)
+  np.testing.assert_array_equal(np.asarray(success), expected + 1.0)
+  assert set(np.unique(np.asarray(reward))) == {-1.0, 0.0}
+  assert np.all(np.asarray(done) == 0.0)
+  assert np.asarray(success)[-1].mean() > 0.9  # the greedy policy reaches every goal
+
+
+def test_no_termination_or_truncation_over_long_random_rollout(env, fns):
+  reset, _, rollout = fns
+  s = reset(jax.random.split(jax.random.PRNGKey(5), N))
+  _, (qpos, _, obs, reward, done, _) = rollout(s, _actions(jax.random.PRNGKey(6), 2 * env.episode_length))
+  assert np.all(np.asarray(done) == 0.0)  # the env never truncates: the restarts wrapper does
+  assert np.all(np.isfinite(np.asarray(obs)))
+  assert np.all(np.abs(np.asarray(qpos[..., :3])) <= 0.25 + 0.02)  # workspace clip holds
+
+
+def test_snapshot_restore_bit_exact(env, fns):
+  reset, _, rollout = fns
+  s0 = reset(jax.random.split(jax.random.PRNGKey(7), N))
+  warm = _actions(jax.random.PRNGKey(8), 7)
+  s, _ = rollout(s0, warm)
+  snap = snapshot.take(env, s)
+  template = reset(jax.random.split(jax.random.PRNGKey(9), N))
+  restored = jax.jit(lambda t, sn: snapshot.restore(env, t, sn, batch_dims=1))(template, snap)
+  k = 12
+  acts = _actions(jax.random.PRNGKey(10), k)
+  _, ref = rollout(s, acts)
+  _, got = rollout(restored, acts)
+  for a, b in zip(ref, got):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

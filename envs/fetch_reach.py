@@ -66,7 +66,7 @@ class FetchReach(Env):
     self._workspace = jnp.asarray(self.mj_model.actuator_ctrlrange[:3, 1], jnp.float32)
     self._finger_open = float(self.mj_model.actuator_ctrlrange[3, 1])
 
-  # --- brax.envs.base.Env ---------------------------------------------------------------------
+  # --- brax.envs.base.Env
   @property
   def observation_size(self) -> int:
     return 13
@@ -114,7 +114,7 @@ class FetchReach(Env):
       metrics=metrics,
     )
 
-  # --- helpers --------------------------------------------------------------------------------
+  # --- helpers
   def _sample_goal(self, rng: jax.Array, grip: jax.Array) -> jax.Array:
     """First of ``num_goal_draws`` uniform draws that is not solved; if all are (p < 1e-13),
     the last draw pushed out radially to 1.2 × the threshold. Branch-free, vmap-safe."""

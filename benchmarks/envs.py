@@ -1,0 +1,155 @@
+"""Env throughput: env steps/s with uniform-random actions inside ``jit(lax.scan)``, per env count.
+
+Compares our FetchReach and Thrower with Brax's MJX halfcheetah in the same run, and with native
+MuJoCo (C, one CPU core, ``mj_step`` × the env's substeps with random ``ctrl``) on the same model.
+Native numbers are physics only (the env's Python-side logic is not replicated), so they are the
+upper bound MJX-on-CPU is compared to.
+
+    python benchmarks/envs.py                          # 1 and 64 envs (the CPU default)
+    python benchmarks/envs.py --num-envs 1,64,4096     # the GPU table
+    python benchmarks/envs.py --envs thrower --steps 200
+    python benchmarks/envs.py --rates                  # random/zero-policy success rates, no timing
+
+Time per call is the best of ``--repeats`` runs of ``--steps`` steps after one compile run.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def make_env(name: str):
+  if name == "halfcheetah":
+    from brax import envs as brax_envs
+    return brax_envs.get_environment("halfcheetah", backend="mjx")
+  import envs
+  return envs.make(name)
+
+
+def mjx_steps_per_s(env, num_envs: int, steps: int, repeats: int) -> tuple[float, float]:
+  """(env steps/s, compile+first-run seconds) for ``num_envs`` vmapped envs in one ``lax.scan``."""
+  reset = jax.jit(jax.vmap(env.reset))
+
+  @jax.jit
+  def run(state, key):
+    def body(s, k):
+      a = jax.random.uniform(k, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
+      return jax.vmap(env.step)(s, a), ()
+    return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+
+  state = reset(jax.random.split(jax.random.PRNGKey(0), num_envs))
+  t0 = time.perf_counter()
+  state = jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
+  first = time.perf_counter() - t0
+  best = np.inf
+  for r in range(repeats):
+    t0 = time.perf_counter()
+    state = jax.block_until_ready(run(state, jax.random.PRNGKey(2 + r)))
+    best = min(best, time.perf_counter() - t0)
+  return num_envs * steps / best, first
+
+
+def native_steps_per_s(env, seconds: float = 2.0) -> float:
+  """Env steps/s of native MuJoCo on one core: ``n_substeps`` × ``mj_step`` with random ctrl."""
+  model = env.mj_model if hasattr(env, "mj_model") else env.sys.mj_model
+  n_sub = int(getattr(env, "n_substeps", getattr(env, "_n_frames", 1)))
+  data = mujoco.MjData(model)
+  mujoco.mj_forward(model, data)
+  rng = np.random.default_rng(0)
+  lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+  lim = model.actuator_ctrllimited.astype(bool)
+  lo, hi = np.where(lim, lo, -1.0), np.where(lim, hi, 1.0)
+  ctrls = rng.uniform(lo, hi, size=(1000, model.nu))
+  n, t0 = 0, time.perf_counter()
+  while time.perf_counter() - t0 < seconds:
+    for i in range(1000):
+      data.ctrl[:] = ctrls[i]
+      for _ in range(n_sub):
+        mujoco.mj_step(model, data)
+      if i % 200 == 199:  # keep the arm in its range of motion, as episodes do
+        mujoco.mj_resetData(model, data)
+    n += 1000
+  return n / (time.perf_counter() - t0)
+
+
+def brax_substeps(env) -> int:
+  return int(getattr(env, "_n_frames", getattr(env, "n_substeps", 1)))
+
+
+def success_rates(num_episodes: int, chunk: int = 512) -> None:
+  """Random- and zero-policy episode success rates (FetchReach: success at the last of 50 steps;
+  Thrower: a goal hit within 100 steps)."""
+  for name in ("fetch_reach", "thrower"):
+    env = make_env(name)
+    T = env.episode_length
+
+    @jax.jit
+    def run(key, scale):
+      k0, k1 = jax.random.split(key)
+      s = jax.vmap(env.reset)(jax.random.split(k0, chunk))
+
+      def body(c, k):
+        s, hits = c
+        a = scale * jax.random.uniform(k, (chunk, env.action_size), minval=-1.0, maxval=1.0)
+        s = jax.vmap(env.step)(s, a)
+        return (s, hits + s.metrics["success"]), ()
+
+      (s, hits), _ = jax.lax.scan(body, (s, jnp.zeros(chunk)), jax.random.split(k1, T))
+      return s.metrics["success"].sum() if name == "fetch_reach" else hits.sum()
+
+    for policy, scale in (("random", 1.0), ("zero", 0.0)):
+      n_chunks = max(1, num_episodes // chunk)
+      total = sum(float(run(jax.random.PRNGKey(1000 + c), scale)) for c in range(n_chunks))
+      n = n_chunks * chunk
+      print(f"{name:12s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})", flush=True)
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--envs", default="fetch_reach,thrower,halfcheetah")
+  p.add_argument("--num-envs", default="1,64", help="comma-separated env counts, e.g. 1,64,4096")
+  p.add_argument("--steps", type=int, default=100, help="scan length per timed call")
+  p.add_argument("--repeats", type=int, default=3)
+  p.add_argument("--no-native", action="store_true")
+  p.add_argument("--rates", action="store_true", help="print random/zero-policy success rates and exit")
+  p.add_argument("--episodes", type=int, default=4096, help="episodes per policy for --rates")
+  args = p.parse_args(argv)
+
+  if args.rates:
+    success_rates(args.episodes)
+    return 0
+
+  counts = [int(c) for c in args.num_envs.split(",")]
+  names = args.envs.split(",")
+  dev = jax.devices()[0]
+  print(f"# jax {jax.__version__} on {dev.platform} ({dev.device_kind}), mujoco {mujoco.__version__}, "
+        f"{os.cpu_count()} CPU cores; XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}")
+  print(f"# env steps/s, uniform-random actions, jit(lax.scan) of {args.steps} steps, best of {args.repeats}")
+  header = f"{'env':12s} {'substeps':>8s} " + " ".join(f"{f'{n} envs':>12s}" for n in counts)
+  header += f" {'native 1 core':>14s}" if not args.no_native else ""
+  print(header)
+  for name in names:
+    env = make_env(name)
+    row = f"{name:12s} {brax_substeps(env):8d} "
+    for n in counts:
+      sps, _ = mjx_steps_per_s(env, n, args.steps, args.repeats)
+      row += f" {sps:12,.0f}"
+      print(row, end="\r", flush=True)
+    if not args.no_native:
+      row += f" {native_steps_per_s(env):14,.0f}"
+    print(row, flush=True)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,214 @@
+"""Run configuration: nested frozen dataclasses, loaded from YAML plus `key=value` overrides.
+
+Everything is validated once, up front: an unknown key, a wrong type or an out-of-range value raises
+one `ConfigError` naming the key and what is allowed, before anything is traced.
+"""
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Any, Optional
+
+import yaml
+
+
+class ConfigError(ValueError):
+  """A bad configuration value; the message names the key and the allowed values."""
+
+
+def _field(default, *, choices=None, low=None, high=None, doc=""):
+  return dataclasses.field(default=default, metadata={"choices": choices, "low": low, "high": high, "doc": doc})
+
+
+@dataclasses.dataclass(frozen=True)
+class Starts:
+  """Start-state buffer and restart settings (paper 4.3, SPEC §2)."""
+
+  buffer: str = _field("none", choices=("none", "flat", "episodic"))
+  ratio: float = _field(0.0, low=0.0, high=1.0, doc="share of experienced steps from buffered starts")
+  mode: str = _field("slots", choices=("slots", "episodes"))
+  horizon: Optional[int] = _field(None, low=1, doc="flat buffer: steps from a buffered start (null: T)")
+  start_after: int = _field(0, low=0, doc="training steps before buffered starts are used")
+  min_fill: int = _field(1, low=1)
+  # flat buffer
+  capacity: int = _field(20_000, low=1)
+  prioritized: bool = _field(False)
+  alpha: float = _field(0.4, low=0.0)
+  eps: float = _field(1e-6, low=0.0)
+  store_every: int = _field(1, low=1, doc="keep every k-th step of a rollout's visited states")
+  # episodic buffer
+  num_main: int = _field(100, low=1)
+  num_sub: int = _field(10, low=0)
+  episodic_eps: float = _field(1e-8, low=0.0)
+  admission: str = _field("beats_lowest", choices=("beats_lowest", "always_replace_lowest"))
+  # start pools (see mjx_starts.restarts)
+  pool_size: Optional[int] = _field(None, low=1)
+  refresh: Optional[int] = _field(None, low=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class PPO:
+  """PPO hyperparameters (SPEC §4; OpenAI Baselines defaults where the paper is silent)."""
+
+  num_envs: int = _field(16, low=1)
+  unroll_length: int = _field(128, low=1, doc="steps per env per update")
+  num_minibatches: int = _field(32, low=1)
+  update_epochs: int = _field(10, low=1)
+  learning_rate: float = _field(1e-4, low=0.0)
+  gamma: float = _field(0.99, low=0.0, high=1.0)
+  gae_lambda: float = _field(0.95, low=0.0, high=1.0)
+  clip_eps: float = _field(0.2, low=0.0)
+  entropy_coef: float = _field(0.0, low=0.0)
+  value_coef: float = _field(0.5, low=0.0)
+  max_grad_norm: float = _field(0.5, low=0.0)
+  hidden: tuple = _field((64, 64))
+  init_log_std: float = _field(0.0)
+  normalize_obs: bool = _field(True)
+  deterministic_eval: bool = _field(True, doc="evaluate with the mean action (false: sample)")
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPG:
+  """DDPG hyperparameters (paper 5.1, SPEC §4)."""
+
+  num_envs: int = _field(1, low=1)
+  steps_per_update: int = _field(1, low=1, doc="env steps per env between gradient steps")
+  updates_per_step: int = _field(1, low=1)
+  batch_size: int = _field(256, low=1)
+  replay_capacity: int = _field(1_000_000, low=1)
+  warmup_steps: int = _field(1_000, low=0, doc="training steps before the first update")
+  actor_lr: float = _field(1e-3, low=0.0)
+  critic_lr: float = _field(1e-3, low=0.0)
+  gamma: float = _field(0.99, low=0.0, high=1.0)
+  polyak: float = _field(0.99, low=0.0, high=1.0)
+  hidden: tuple = _field((64, 64, 64))
+  param_noise_std: float = _field(0.2, low=0.0, doc="initial parameter-noise std")
+  desired_action_std: float = _field(0.2, low=0.0)
+  adaption_coef: float = _field(1.01, low=1.0)
+  adapt_every: int = _field(50, low=1, doc="updates between noise-scale adaptions")
+  normalize_obs: bool = _field(True)
+
+
+@dataclasses.dataclass(frozen=True)
+class Eval:
+  every: int = _field(20_000, low=1, doc="training steps between evaluations")
+  episodes: int = _field(8, low=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+  """One run: an env, an agent, a seed sweep, and the start buffer."""
+
+  name: str = _field("default")
+  env: str = _field("point_mass")
+  agent: str = _field("ppo", choices=("ppo", "ddpg"))
+  total_steps: int = _field(200_000, low=1)
+  seed: int = _field(0)
+  num_seeds: int = _field(1, low=1, doc="seeds run as one vmapped program")
+  ratios: Optional[tuple] = _field(None, doc="optional sweep over starts.ratio, vmapped with the seeds")
+  chunks_per_eval: int = _field(1, low=1)
+  checkpoint_every: int = _field(1, low=0, doc="evaluations between checkpoints (0: never)")
+  num_devices: Optional[int] = _field(None, low=1)
+  starts: Starts = dataclasses.field(default_factory=Starts)
+  ppo: PPO = dataclasses.field(default_factory=PPO)
+  ddpg: DDPG = dataclasses.field(default_factory=DDPG)
+  eval: Eval = dataclasses.field(default_factory=Eval)
+
+  def __post_init__(self):
+    import envs
+    if self.env not in envs.NAMES:
+      raise ConfigError(f"env: got {self.env!r}; allowed: {', '.join(envs.NAMES)}")
+    if self.ratios is not None:
+      for r in self.ratios:
+        if not isinstance(r, (int, float)) or not 0.0 <= r <= 1.0:
+          raise ConfigError(f"ratios: got {self.ratios!r}; allowed: a list of numbers in [0, 1]")
+    if self.starts.buffer == "none" and (self.starts.ratio > 0 or self.ratios):
+      if any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
+        raise ConfigError("starts.ratio: a ratio > 0 needs starts.buffer 'flat' or 'episodic'")
+
+
+# ------------------------------------------------------------------------------------------------
+def _check(path: str, f: dataclasses.Field, value):
+  typ = f.type if not isinstance(f.type, str) else _resolve(f.type)
+  md = f.metadata
+  origin = typing.get_origin(typ)
+  optional = origin is typing.Union and type(None) in typing.get_args(typ)
+  if value is None:
+    if optional:
+      return None
+    raise ConfigError(f"{path}: got null; allowed: a value of type {typ.__name__}")
+  base = [a for a in typing.get_args(typ) if a is not type(None)][0] if optional else typ
+  if base is bool:
+    if not isinstance(value, bool):
+      raise ConfigError(f"{path}: got {value!r}; allowed: true or false")
+  elif base is int:
+    if isinstance(value, bool) or not isinstance(value, int):
+      raise ConfigError(f"{path}: got {value!r}; allowed: an integer")
+  elif base is float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+      raise ConfigError(f"{path}: got {value!r}; allowed: a number")
+    value = float(value)
+  elif base is str:
+    if not isinstance(value, str):
+      raise ConfigError(f"{path}: got {value!r}; allowed: a string")
+  elif base is tuple:
+    if not isinstance(value, (list, tuple)):
+      raise ConfigError(f"{path}: got {value!r}; allowed: a list")
+    value = tuple(value)
+  if md.get("choices") and value not in md["choices"]:
+    raise ConfigError(f"{path}: got {value!r}; allowed: {', '.join(map(str, md['choices']))}")
+  if md.get("low") is not None and value < md["low"]:
+    raise ConfigError(f"{path}: got {value!r}; allowed: >= {md['low']}")
+  if md.get("high") is not None and value > md["high"]:
+    raise ConfigError(f"{path}: got {value!r}; allowed: <= {md['high']}")
+  return value
+
+
+def _resolve(name: str):
+  return eval(name, {**globals(), **typing.__dict__, "Optional": Optional})  # annotations are postponed
+
+
+def _build(cls, data: dict, prefix: str = ""):
+  if not isinstance(data, dict):
+    raise ConfigError(f"{prefix.rstrip('.') or 'config'}: got {data!r}; allowed: a mapping")
+  fields = {f.name: f for f in dataclasses.fields(cls)}
+  unknown = sorted(set(data) - set(fields))
+  if unknown:
+    raise ConfigError(f"{prefix}{unknown[0]}: unknown key; allowed: {', '.join(sorted(fields))}")
+  kwargs = {}
+  for name, value in data.items():
+    f = fields[name]
+    typ = f.type if not isinstance(f.type, str) else _resolve(f.type)
+    if dataclasses.is_dataclass(typ):
+      kwargs[name] = _build(typ, value, f"{prefix}{name}.")
+    else:
+      kwargs[name] = _check(prefix + name, f, value)
+  return cls(**kwargs)
+
+
+def _set(tree: dict, dotted: str, value):
+  keys = dotted.split(".")
+  node = tree
+  for k in keys[:-1]:
+    node = node.setdefault(k, {})
+    if not isinstance(node, dict):
+      raise ConfigError(f"{dotted}: {k} is not a section")
+  node[keys[-1]] = value
+
+
+def load(path: Optional[str] = None, overrides: tuple = ()) -> Config:
+  """Config from a YAML file (or the defaults) with `key=value` overrides (`starts.ratio=0.2`)."""
+  data: dict = {}
+  if path:
+    with open(path) as f:
+      data = yaml.safe_load(f) or {}
+  for item in overrides:
+    if "=" not in item:
+      raise ConfigError(f"override {item!r}: allowed form is key=value, e.g. starts.ratio=0.2")
+    key, raw = item.split("=", 1)
+    _set(data, key.strip(), yaml.safe_load(raw))
+  return _build(Config, data)
+
+
+def to_dict(cfg) -> dict:
+  return dataclasses.asdict(cfg)

@@ -1,0 +1,37 @@
+"""Running observation statistics (parallel Welford), as pure functions over a small state."""
+from __future__ import annotations
+
+import chex
+import jax
+import jax.numpy as jnp
+
+CLIP = 10.0  # normalised observations are clipped to [-CLIP, CLIP], as OpenAI Baselines
+
+
+@chex.dataclass(frozen=True)
+class Stats:
+  mean: jax.Array
+  var: jax.Array
+  count: jax.Array
+
+
+def init(size: int) -> Stats:
+  return Stats(mean=jnp.zeros(size), var=jnp.ones(size), count=jnp.asarray(1e-4))
+
+
+def update(stats: Stats, x: jax.Array) -> Stats:
+  """Fold a batch `x` [..., size] into the statistics."""
+  x = x.reshape(-1, x.shape[-1])
+  n = x.shape[0]
+  mean, var = jnp.mean(x, 0), jnp.var(x, 0)
+  total = stats.count + n
+  delta = mean - stats.mean
+  new_mean = stats.mean + delta * n / total
+  m2 = stats.var * stats.count + var * n + delta**2 * stats.count * n / total
+  return Stats(mean=new_mean, var=m2 / total, count=total)
+
+
+def apply(stats: Stats, x: jax.Array, enabled: bool = True) -> jax.Array:
+  if not enabled:
+    return x
+  return jnp.clip((x - stats.mean) / jnp.sqrt(stats.var + 1e-8), -CLIP, CLIP)

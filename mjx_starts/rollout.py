@@ -1,0 +1,38 @@
+"""Acting in the batched env with auto-resets: the rollout both agents share (env -> restarts -> agent)."""
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+
+
+def collect(restarter, act: Callable, rs, buf, train_steps, ratio, key, length: int):
+  """`length` steps of all envs under `act(obs, key) -> (action, aux)`, with reset-by-scatter.
+
+  Returns (rs, buf, train_steps, transitions) with transitions stacked [length, num_envs, ...]:
+  the restarter's transition fields plus `aux` (whatever `act` returns beside the action, e.g. the
+  log-probability PPO needs). `train_steps` counts env steps over all envs (it gates `start_after`).
+  """
+  def body(carry, k):
+    rs, buf, n = carry
+    action, aux = act(rs.env.obs, k)
+    rs, tr, buf = restarter.step(rs, action, buf, ratio, n)
+    tr["aux"] = aux
+    return (rs, buf, n + restarter.num_envs), tr
+
+  (rs, buf, train_steps), transitions = jax.lax.scan(body, (rs, buf, train_steps), jax.random.split(key, length))
+  return rs, buf, train_steps, transitions
+
+
+def episode_metrics(transitions) -> dict:
+  """Training-episode statistics of a rollout: returns of finished episodes and the buffered share."""
+  done = transitions["done"]
+  n_done = jax.numpy.maximum(done.sum(), 1.0)
+  out = {
+      "train_episode_return": (transitions["episode_return"] * done).sum() / n_done,
+      "train_episodes": done.sum(),
+      "buffered_step_share": transitions["from_buffer"].mean(),
+  }
+  if "success" in transitions["metrics"]:
+    out["train_success"] = (transitions["metrics"]["success"] * done).sum() / n_done
+  return out

@@ -1,0 +1,146 @@
+"""The host loop: runs an agent's compiled chunks for a vmapped sweep, and writes the run folder.
+
+`runs/<name>/` gets the resolved `config.yaml`, `metrics.jsonl` (one row per run of the sweep and
+evaluation point), TensorBoard events, `checkpoints/` (whole training states, for exact resume)
+and `curves.png` (mean with a standard-error band across seeds, one line per ratio).
+
+The sweep axis is seeds x ratios, flattened, and every compiled chunk covers all of it (`jax.vmap`).
+Host work happens only between chunks. A NaN or Inf in any metric stops the run after its chunk with
+a message naming the metric and the step; the last good checkpoint stays untouched.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+
+import envs
+from mjx_starts import checkpoint, config as config_lib
+
+
+class NonFiniteError(RuntimeError):
+  pass
+
+
+def agent_module(cfg):
+  if cfg.agent == "ppo":
+    from mjx_starts import ppo
+    return ppo
+  from mjx_starts import ddpg
+  return ddpg
+
+
+def sweep(cfg) -> tuple[jax.Array, jax.Array, list[dict]]:
+  """Keys [R], ratios [R] and a label per run, for seeds x ratios (seed-major within each ratio)."""
+  ratios = cfg.ratios if cfg.ratios is not None else (cfg.starts.ratio,)
+  seeds = [cfg.seed + i for i in range(cfg.num_seeds)]
+  labels = [{"seed": s, "ratio": float(r)} for r in ratios for s in seeds]
+  keys = jnp.stack([jax.random.PRNGKey(l["seed"]) for l in labels])
+  return keys, jnp.asarray([l["ratio"] for l in labels], jnp.float32), labels
+
+
+def build(cfg):
+  """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep."""
+  env = envs.make(cfg.env)
+  algo = agent_module(cfg).make(cfg, env)
+  keys, ratios, labels = sweep(cfg)
+  init = jax.jit(lambda: jax.vmap(algo.init)(keys, ratios))
+  chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
+  return algo, init, chunk, labels
+
+
+def _check_finite(metrics: dict, step: int):
+  for k, v in metrics.items():
+    if not np.all(np.isfinite(v)):
+      raise NonFiniteError(f"non-finite value in metric {k!r} at training step {step}; "
+                           "the run stopped and its last good checkpoint is kept")
+
+
+def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None,
+        progress: bool = True) -> str:
+  """Train `cfg` to its end (or `max_chunks` more chunks); returns (run folder, wall seconds)."""
+  folder = os.path.join(out_dir, cfg.name)
+  ckpt_dir = os.path.join(folder, "checkpoints")
+  os.makedirs(folder, exist_ok=True)
+  with open(os.path.join(folder, "config.yaml"), "w") as f:
+    yaml.safe_dump(config_lib.to_dict(cfg), f, sort_keys=False)
+
+  algo, init, chunk, labels = build(cfg)
+  state = init()
+  start = 0
+  metrics_path = os.path.join(folder, "metrics.jsonl")
+  if resume and checkpoint.steps(ckpt_dir):
+    state, start = checkpoint.restore(ckpt_dir, state)
+    state = jax.tree.map(jnp.asarray, state)
+    _truncate_metrics(metrics_path, start)
+  elif os.path.exists(metrics_path):
+    os.remove(metrics_path)
+
+  end = algo.num_chunks if max_chunks is None else min(algo.num_chunks, start + max_chunks)
+  writer = _tensorboard(folder)
+  bar = _progress(progress, total=algo.num_chunks, initial=start, desc=cfg.name)
+  t0 = time.time()
+  try:
+    for c in range(start, end):
+      state, m = chunk(state)
+      m = jax.device_get(m)
+      step = int(np.max(m["steps"]))
+      _check_finite(m, step)
+      with open(metrics_path, "a") as f:
+        for i, label in enumerate(labels):
+          row = {"chunk": c + 1, **label, **{k: float(v[i]) for k, v in m.items()}}
+          f.write(json.dumps(row) + "\n")
+      if writer is not None:
+        for k, v in m.items():
+          writer.add_scalar(k, float(np.mean(v)), step)
+        writer.flush()
+      if cfg.checkpoint_every and ((c + 1) % cfg.checkpoint_every == 0 or c + 1 == end):
+        checkpoint.save(ckpt_dir, c + 1, state)
+      if bar is not None:
+        shown = {k: f"{np.mean(m[k]):.3g}" for k in ("eval_return", "eval_success") if k in m}
+        bar.set_postfix(step=step, **shown)
+        bar.update(1)
+  finally:
+    if bar is not None:
+      bar.close()
+    if writer is not None:
+      writer.close()
+  if os.path.exists(metrics_path):
+    from mjx_starts import plots
+    plots.curves(metrics_path, os.path.join(folder, "curves.png"), title=f"{cfg.name} ({cfg.env}, {cfg.agent})")
+  return folder, time.time() - t0
+
+
+def _truncate_metrics(path: str, upto_chunk: int):
+  """Drop metric rows past the checkpoint being resumed from, so a resumed run logs each chunk once."""
+  if not os.path.exists(path):
+    return
+  with open(path) as f:
+    rows = [l for l in f if json.loads(l)["chunk"] <= upto_chunk]
+  tmp = path + ".tmp"
+  with open(tmp, "w") as f:
+    f.writelines(rows)
+  os.replace(tmp, path)
+
+
+def _tensorboard(folder):
+  try:
+    from tensorboardX import SummaryWriter
+  except ImportError:
+    return None
+  return SummaryWriter(os.path.join(folder, "tb"))
+
+
+def _progress(enabled, **kwargs):
+  if not enabled:
+    return None
+  from tqdm import tqdm
+  return tqdm(unit="eval", **kwargs)

@@ -1,0 +1,57 @@
+"""Start sources from a config: the buffer namespace and the `Restarter`, shared by PPO and DDPG."""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from mjx_starts import buffers, restarts
+from mjx_starts.config import Starts
+
+
+def make(cfg: Starts, env, num_envs: int):
+  """(restarter, buffer) for `env` with `num_envs` envs; `buffer` is None without a start buffer."""
+  buffer = None
+  if cfg.buffer == "flat":
+    buffer = buffers.flat(cfg.capacity, prioritized=cfg.prioritized, alpha=cfg.alpha, eps=cfg.eps)
+  elif cfg.buffer == "episodic":
+    buffer = buffers.episodic(cfg.num_main, cfg.num_sub, int(env.episode_length), eps=cfg.episodic_eps,
+                              admission=cfg.admission)
+  rcfg = restarts.Config(buffer=cfg.buffer, mode=cfg.mode, buffer_horizon=cfg.horizon,
+                         start_after=cfg.start_after, min_fill=cfg.min_fill, pool_size=cfg.pool_size,
+                         refresh=cfg.refresh)
+  return restarts.Restarter(env, rcfg, num_envs, buffer), buffer
+
+
+def init_buffer(restarter, buffer):
+  """An empty buffer state for `restarter`'s items (an empty placeholder without a buffer)."""
+  if buffer is None:
+    return jnp.zeros(())
+  return buffer.init(restarter.example_item())
+
+
+def feed_flat(cfg: Starts, buffer, buf_state, transitions, td_errors):
+  """Add the visited states of a rollout [L, N] to the flat buffer with their TD errors as priorities.
+
+  Every `store_every`-th step is kept, so the buffer spans a longer window of training (paper 4.3.1
+  stores the most recently visited states, with no selection).
+  """
+  if cfg.buffer != "flat":
+    return buf_state
+  def keep(x):
+    x = x[:: cfg.store_every]
+    return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])  # explicit: leaves may have empty axes
+  items = {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])}
+  return buffer.add(buf_state, items, keep(td_errors) if cfg.prioritized else None)
+
+
+def buffer_metrics(cfg: Starts, buffer, buf_state) -> dict:
+  """Fill and, for prioritized flat buffers, priority statistics."""
+  if buffer is None:
+    return {}
+  out = {"buffer_fill": buffer.size(buf_state).astype(jnp.float32)}
+  if cfg.buffer == "flat" and cfg.prioritized:
+    from mjx_starts import sum_tree
+    size = jnp.maximum(buffer.size(buf_state), 1)
+    out["priority_mean"] = sum_tree.total(buf_state.tree) / size
+    out["priority_max"] = buf_state.max_priority
+  return out

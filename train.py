@@ -1,0 +1,38 @@
+"""Train an agent: `python train.py [--config configs/X.yaml] [key=value ...] [--resume]`.
+
+Without arguments it runs the small default (PPO on PointMass, a few minutes on 2 CPU cores).
+"""
+import argparse
+import os
+import sys
+
+if "cuda" not in os.environ.get("JAX_PLATFORMS", "") and "--xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
+  # MJX kinematics on XLA:CPU is ~10x slower per body-tree level with fusion emitters on (README).
+  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
+
+
+def main(argv=None):
+  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser.add_argument("--config", default="configs/default.yaml", help="YAML config (default: configs/default.yaml)")
+  parser.add_argument("--out", default="runs", help="folder for run folders (default: runs)")
+  parser.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
+  parser.add_argument("--max-chunks", type=int, default=None, help="stop after this many evaluations")
+  parser.add_argument("--no-progress", action="store_true")
+  parser.add_argument("overrides", nargs="*", help="key=value, e.g. starts.ratio=0.2 ppo.num_envs=64")
+  args = parser.parse_args(argv)
+
+  from mjx_starts import config, runner
+  try:
+    cfg = config.load(args.config, tuple(args.overrides))
+  except config.ConfigError as e:
+    parser.exit(2, f"config error: {e}\n")
+  try:
+    folder, wall = runner.run(cfg, args.out, resume=args.resume, max_chunks=args.max_chunks,
+                              progress=not args.no_progress)
+  except runner.NonFiniteError as e:
+    parser.exit(3, f"stopped: {e}\n")
+  print(f"done in {wall:.0f} s: {folder}/metrics.jsonl, {folder}/curves.png")
+
+
+if __name__ == "__main__":
+  main(sys.argv[1:])

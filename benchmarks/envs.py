@@ -2,8 +2,8 @@
 
 Compares our FetchReach and Thrower with Brax's MJX halfcheetah in the same run, and with native
 MuJoCo (C, one CPU core, ``mj_step`` × the env's substeps with random ``ctrl``) on the same model.
-Native numbers are physics only (the env's Python-side logic is not replicated), so they are the
-upper bound MJX-on-CPU is compared to.
+Native numbers are physics only (the env's own logic is not replicated), stepped from a Python loop
+(``mujoco.rollout`` measured slower here for these small models because it records every state).
 
     python benchmarks/envs.py                          # 1 and 64 envs (the CPU default)
     python benchmarks/envs.py --num-envs 1,64,4096     # the GPU table
@@ -144,7 +144,6 @@ def main(argv=None) -> int:
     for n in counts:
       sps, _ = mjx_steps_per_s(env, n, args.steps, args.repeats)
       row += f" {sps:12,.0f}"
-      print(row, end="\r", flush=True)
     if not args.no_native:
       row += f" {native_steps_per_s(env):14,.0f}"
     print(row, flush=True)

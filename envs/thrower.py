@@ -8,15 +8,17 @@ the 100-step time limit is ``episode_length``, enforced by the restarts wrapper,
 Physics choices (measured for speed, see ``benchmarks/README.md``):
 
 * MJX simulates the arm only (``thrower.xml``): 7 hinge DoFs with limits, torque motors with
-  ``ctrl`` = action in [−1, 1], no contacts, Euler with a 10 ms timestep, 2 substeps per 20 ms env
+  ``ctrl`` = action in [−1, 1] (gears 3 N·m for pan, lift and elbow, 2 N·m for the rest; armature
+  0.1, damping 0.5, light links, gravity on), no contacts, Euler with a 10 ms timestep, 2 substeps per 20 ms env
   step (as Gym's Thrower), 2 solver iterations (the only constraints are the 7 joint limits).
 * The ball sits in a deep cup at the wrist (site ``cup``, opening along the site's z axis). While
   held it moves with the cup (position and velocity of the cup site; its 3 g mass is neglected).
   It leaves the cup when the cup stops pushing it inward: when the specific force the cup applies
-  to the ball, ``f = a_cup − g`` (``a_cup`` the cup's acceleration over the env step), points more
-  than 60° away from the cup's opening axis (``f·u < cos 60° |f|``); at rest this means the cup
-  is tilted by more than 60°, in a swing it means the cup decelerates or whips the ball out — a
-  throw. Once released the ball never returns to the cup.
+  to the ball, ``f = a_cup − g`` (``a_cup`` the cup's acceleration over the env step), has no
+  component into the cup along its opening axis ``u`` (``f·u < cos(release_angle) |f|``, default
+  90°: a deep cup whose walls hold the ball sideways). At rest this means the cup is tilted past
+  90°; in a swing it means the cup decelerates along its axis — a throw. Once released the ball
+  never returns to the cup.
 * A free ball flies ballistically (gravity only, no drag) in closed form, so its flight is exact
   and costs nothing in MJX; it does not collide with the arm. It hits the table when its centre
   crosses the table plane raised by its radius (the plane is unbounded, like Gym's floor plane);
@@ -27,16 +29,20 @@ Physics choices (measured for speed, see ``benchmarks/README.md``):
   snapshot module stores) so renderings show them; the ball velocity, held flag and landed flag
   live in ``state.info`` (``ball_vel [3]``, ``held []``, ``landed []``) with ``goal [3]``.
 
-Original starts: arm at the zero pose (straight ahead, cup open upward) with joint noise
-U(−0.02, 0.02) rad and velocity noise U(−0.005, 0.005); goal centre (0.45, −0.05) + U(−0.3, 0.3)²
-on the table (as Gym's Thrower); ball in the cup.
+Original starts: arm at the zero pose (straight ahead, cup open upward at (0.91, −0.6, 0)) with
+joint noise U(−0.02, 0.02) rad and velocity noise U(−0.005, 0.005); goal centre
+(0.65, −0.15) + U(−0.3, 0.3)² on the table (Gym's range, shifted so that its corner is a short throw
+from the cup); ball in the cup.
 
 Action ``[7]`` (torques, scaled by the motor gears). Observation ``[26]`` (float32): joint positions
 (7), joint velocities (7), cup position (3), ball position (3), ball velocity (3), goal xy (2), held
 flag (1). ``state.metrics``: ``success`` (1.0 on the step of a goal hit), ``table_hit``, ``held``.
 
-Measured over 4096 episodes of 100 steps each (``benchmarks/envs.py --hit-rates``): see
-``benchmarks/README.md``, "Environments".
+Hit rates over 4096 episodes (``python benchmarks/envs.py --rates``): uniform-random actions hit
+the goal in 0.24 % of episodes (10/4096; another 2048-episode draw: 5, 0.24 %), zero actions in 0 %
+(the arm sags under gravity, the cup tips past 90° after ~17 steps and the ball drops beside the
+arm). A random policy's jerky torques shake the ball out of the cup after ~4 steps on average, so
+nearly every random episode ends with a table hit within ~15 steps. Speed: ``benchmarks/README.md``.
 """
 from __future__ import annotations
 
@@ -136,7 +142,7 @@ class Thrower(Env):
     prev_vel = info["ball_vel"]
     held, landed = info["held"] > 0.5, info["landed"] > 0.5
 
-    # Release (module docstring): the cup's specific force leaves the 60-degree cone.
+    # Release (module docstring): the cup's specific force has left the cup's cone.
     u = data.site_xmat[self._cup].reshape(3, 3)[:, 2]
     f = (cup_vel - prev_vel) / self.dt + jnp.array([0.0, 0.0, _G])
     keeps = jnp.dot(f, u) >= self.cos_release * jnp.linalg.norm(f)

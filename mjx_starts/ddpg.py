@@ -1,0 +1,230 @@
+"""DDPG with adaptive parameter-space noise and start-state buffers, as one compiled program (paper 5.1).
+
+Deterministic actor-critic (Lillicrap et al. 2016) with the paper's settings: actor and critic 3x64
+(the action enters the critic at its second layer), Polyak 0.99, lr 1e-3 for both, batch 256,
+gamma 0.99, observation normalisation, greedy evaluation. Exploration is adaptive parameter noise
+(Plappert et al. 2018, OpenAI Baselines' settings: initial std 0.2, desired action std 0.2,
+coefficient 1.01, adaption every 50 updates).
+
+The critic's target is ``y = r + gamma * (1 - terminated) * Q'(s', mu'(s'))`` with `s'` the true final
+observation: time limits and buffer horizons are truncations and bootstrap (Pardo et al. 2018); only
+terminations cut the bootstrap. The TD errors ``y - Q(s, a)`` of the visited states are their
+priorities in a TD-prioritized flat start buffer (paper 4.3.1); the episodic buffer lives in the
+restarter and needs nothing from the agent (paper 5.1.1).
+
+**Schedule.** One iteration collects `steps_per_update` steps from each of `num_envs` envs with the
+perturbed actors, adds them to the replay buffer (a uniform `buffers.flat` FIFO on device), then
+takes `updates_per_step` gradient steps once `warmup_steps` training steps have passed and the replay
+holds a batch (masked with `jnp.where`, so a vmapped sweep runs one program). A chunk is
+`iters_per_chunk` iterations and one greedy evaluation from the original starts.
+
+**Parameter noise.** Each env acts with its own perturbed copy of the actor: the current weights plus
+Gaussian noise of the current scale, layer-norm parameters untouched (as Baselines). The perturbation
+is resampled at every iteration, i.e. every `steps_per_update` env steps (Baselines resets it once per
+rollout cycle when it runs several envs, since their episodes end at different times); so
+`steps_per_update` is the length over which exploration stays temporally consistent (set it to the
+order of an episode). Every `adapt_every` updates a fresh perturbation is measured on the update's
+replay batch, ``d = sqrt(mean((mu(s) - mu~(s))^2))``, and the scale is divided by `adaption_coef` when
+``d > desired_action_std``, multiplied otherwise.
+
+`make(cfg, env)` returns a `DDPG` namespace of pure functions with PPO's shape:
+``init(key, ratio=None) -> TrainState``, ``chunk(state) -> (state, metrics)``,
+``train(key, ratio=None) -> (state, metrics)``; `jax.vmap(train)` is a seed (and ratio) sweep.
+"""
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import chex
+import jax
+import jax.flatten_util
+import jax.numpy as jnp
+import optax
+
+from mjx_starts import buffers, evaluate, normalize, rollout, starts
+from mjx_starts.config import Config
+from mjx_starts.networks import Actor, Critic
+
+
+@chex.dataclass(frozen=True)
+class TrainState:
+  params: Any          # {'actor': ..., 'critic': ...}
+  target: Any          # target networks, same structure as params
+  actor_opt: Any
+  critic_opt: Any
+  obs_stats: normalize.Stats
+  noise_scale: jax.Array   # adaptive parameter-noise std
+  noise_distance: jax.Array  # the last measured action-space distance
+  replay: buffers.FlatState  # transitions: obs, action, reward, next_obs, terminated
+  restarts: Any        # restarts.State
+  buffer: Any          # start-buffer state (a placeholder scalar without a buffer)
+  key: jax.Array
+  steps: jax.Array     # training env steps so far (all envs)
+  updates: jax.Array   # gradient steps taken
+  ratio: jax.Array     # start ratio (traced, so sweeps can vmap over it)
+
+
+class DDPG(NamedTuple):
+  init: Any
+  chunk: Any
+  train: Any
+  act: Any             # act(params, obs_stats, obs) -> greedy action
+  td_target: Any       # td_target(target, reward, terminated, next_obs_normalised) -> y
+  polyak: Any          # polyak(target, online) -> target
+  perturb: Any         # perturb(actor_params, key, scale) -> actor_params
+  action_distance: Any  # action_distance(actor_params, key, scale, obs_normalised) -> d
+  adapt_scale: Any     # adapt_scale(scale, d) -> scale
+  replay: buffers.FlatBuffer
+  steps_per_iter: int
+  iters_per_chunk: int
+  num_chunks: int
+
+
+def _is_layer_norm(path) -> bool:
+  return any("LayerNorm" in str(getattr(k, "key", k)) for k in path)
+
+
+def make(cfg: Config, env) -> DDPG:
+  d = cfg.ddpg
+  n_envs = d.num_envs
+  restarter, buffer = starts.make(cfg.starts, env, n_envs)
+  actor = Actor(d.hidden, env.action_size)
+  critic = Critic(d.hidden)
+  actor_optim, critic_optim = optax.adam(d.actor_lr), optax.adam(d.critic_lr)
+  replay = buffers.flat(d.replay_capacity)
+  steps_per_iter = n_envs * d.steps_per_update
+  iters_per_chunk = max(1, cfg.eval.every // steps_per_iter)
+  num_chunks = max(1, -(-cfg.total_steps // (steps_per_iter * iters_per_chunk)))
+
+  def norm(stats, obs):
+    return normalize.apply(stats, obs, d.normalize_obs)
+
+  def act(params, stats, obs):
+    return actor.apply(params["actor"], norm(stats, obs))
+
+  def init(key, ratio=None) -> TrainState:
+    k_pi, k_q, k_env, k_next = jax.random.split(key, 4)
+    obs = jnp.zeros((1, env.observation_size))
+    params = {"actor": actor.init(k_pi, obs), "critic": critic.init(k_q, obs, jnp.zeros((1, env.action_size)))}
+    example = {"obs": jnp.zeros(env.observation_size), "action": jnp.zeros(env.action_size),
+               "reward": jnp.zeros(()), "next_obs": jnp.zeros(env.observation_size), "terminated": jnp.zeros(())}
+    buf = starts.init_buffer(restarter, buffer)
+    return TrainState(params=params, target=params, actor_opt=actor_optim.init(params["actor"]),
+                      critic_opt=critic_optim.init(params["critic"]), obs_stats=normalize.init(env.observation_size),
+                      noise_scale=jnp.asarray(d.param_noise_std, jnp.float32), noise_distance=jnp.zeros(()),
+                      replay=replay.init(example), restarts=restarter.init(k_env, buf), buffer=buf, key=k_next,
+                      steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
+                      ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32))
+
+  # --- the target, the losses, the update ---------------------------------------------------------
+  def td_target(target, reward, terminated, next_obs):
+    """y = r + gamma (1 - terminated) Q'(s', mu'(s')); `next_obs` normalised, the true final one."""
+    q_next = critic.apply(target["critic"], next_obs, actor.apply(target["actor"], next_obs))
+    return reward + d.gamma * (1.0 - terminated) * q_next
+
+  def critic_loss(critic_params, obs, action, y):
+    q = critic.apply(critic_params, obs, action)
+    return jnp.mean(jnp.square(q - y)), q
+
+  def actor_loss(actor_params, critic_params, obs):
+    return -jnp.mean(critic.apply(critic_params, obs, actor.apply(actor_params, obs)))
+
+  def polyak(target, online):
+    """target <- polyak * target + (1 - polyak) * online."""
+    return jax.tree.map(lambda t, o: d.polyak * t + (1.0 - d.polyak) * o, target, online)
+
+  # --- adaptive parameter noise (Plappert et al. 2018) -------------------------------------------
+  def perturb(actor_params, key, scale):
+    """The actor's weights plus N(0, scale^2) noise; layer-norm parameters are not perturbed."""
+    flat, unravel = jax.flatten_util.ravel_pytree(actor_params)
+    mask, _ = jax.flatten_util.ravel_pytree(jax.tree_util.tree_map_with_path(
+        lambda path, x: jnp.full(x.shape, 0.0 if _is_layer_norm(path) else 1.0, x.dtype), actor_params))
+    return unravel(flat + scale * mask * jax.random.normal(key, flat.shape, flat.dtype))
+
+  def action_distance(actor_params, key, scale, obs):
+    """sqrt(mean((mu(s) - mu~(s))^2)) over a batch of normalised observations, for a fresh perturbation."""
+    noisy = perturb(actor_params, key, scale)
+    return jnp.sqrt(jnp.mean(jnp.square(actor.apply(actor_params, obs) - actor.apply(noisy, obs))))
+
+  def adapt_scale(scale, distance):
+    return jnp.where(distance > d.desired_action_std, scale / d.adaption_coef, scale * d.adaption_coef)
+
+  # --- one gradient step --------------------------------------------------------------------------
+  LEARNER = ("params", "target", "actor_opt", "critic_opt", "noise_scale", "noise_distance", "updates")
+
+  def update(ts: TrainState, key):
+    """One gradient step from a replay batch (a no-op before warmup); returns (learner fields, info)."""
+    k_batch, k_noise = jax.random.split(key)
+    batch, _, _ = replay.sample(ts.replay, k_batch, d.batch_size)
+    obs, next_obs = norm(ts.obs_stats, batch["obs"]), norm(ts.obs_stats, batch["next_obs"])
+    y = jax.lax.stop_gradient(td_target(ts.target, batch["reward"], batch["terminated"], next_obs))
+    (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(ts.params["critic"], obs, batch["action"], y)
+    a_loss, a_grads = jax.value_and_grad(actor_loss)(ts.params["actor"], ts.params["critic"], obs)
+    c_upd, critic_opt = critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
+    a_upd, actor_opt = actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
+    params = {"actor": optax.apply_updates(ts.params["actor"], a_upd),
+              "critic": optax.apply_updates(ts.params["critic"], c_upd)}
+
+    adapt = ts.updates % d.adapt_every == 0
+    dist = action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
+    new = dict(params=params, target=polyak(ts.target, params), actor_opt=actor_opt, critic_opt=critic_opt,
+               noise_scale=jnp.where(adapt, adapt_scale(ts.noise_scale, dist), ts.noise_scale),
+               noise_distance=jnp.where(adapt, dist, ts.noise_distance), updates=ts.updates + 1)
+    active = (ts.steps >= d.warmup_steps) & (replay.size(ts.replay) >= d.batch_size)
+    old = {k: getattr(ts, k) for k in LEARNER}
+    new = jax.tree.map(lambda n, o: jnp.where(active, n, o), new, old)
+    return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q.mean(), "active": active.astype(jnp.float32)}
+
+  def learn(ts: TrainState, key):
+    """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile."""
+    def body(learner, k):
+      return update(ts.replace(**learner), k)
+    learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, jax.random.split(key, d.updates_per_step))
+    return ts.replace(**learner), info
+
+  # --- one iteration: rollout with perturbed actors, replay insert, updates ----------------------
+  def iteration(ts: TrainState, _):
+    key, k_noise, k_roll, k_upd = jax.random.split(ts.key, 4)
+    stats = ts.obs_stats
+    noisy = jax.vmap(lambda k: perturb(ts.params["actor"], k, ts.noise_scale))(jax.random.split(k_noise, n_envs))
+
+    def act_noisy(obs, _):
+      return jax.vmap(actor.apply)(noisy, norm(stats, obs)), {}
+
+    rs, buf, steps, tr = rollout.collect(restarter, act_noisy, ts.restarts, ts.buffer, ts.steps, ts.ratio,
+                                         k_roll, d.steps_per_update)
+    obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
+    delta = (td_target(ts.target, tr["reward"], tr["terminated"], next_obs)
+             - critic.apply(ts.params["critic"], obs, tr["action"]))
+    buf = starts.feed_flat(cfg.starts, buffer, buf, tr, delta)
+
+    flat = lambda x: x.reshape((-1,) + x.shape[2:])
+    items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs", "terminated")}
+    stats = normalize.update(stats, tr["obs"]) if d.normalize_obs else stats
+    ts = ts.replace(replay=replay.add(ts.replay, items), obs_stats=stats, restarts=rs, buffer=buf, steps=steps)
+    ts, info = learn(ts, k_upd)
+
+    metrics = {k: v.mean() for k, v in info.items()}
+    metrics.update(rollout.episode_metrics(tr))
+    metrics.update(td_abs_mean=jnp.abs(delta).mean(), noise_scale=ts.noise_scale, noise_distance=ts.noise_distance)
+    return ts.replace(key=key), metrics
+
+  def chunk(ts: TrainState):
+    """`iters_per_chunk` iterations, then one greedy evaluation from the original starts."""
+    ts, m = jax.lax.scan(iteration, ts, None, iters_per_chunk)
+    metrics = jax.tree.map(jnp.mean, m)
+    metrics.update(noise_scale=ts.noise_scale, noise_distance=ts.noise_distance)
+    key, k_eval = jax.random.split(ts.key)
+    metrics.update(evaluate.evaluate(env, lambda obs, k: act(ts.params, ts.obs_stats, obs), k_eval,
+                                     cfg.eval.episodes))
+    metrics.update(starts.buffer_metrics(cfg.starts, buffer, ts.buffer))
+    metrics.update(steps=ts.steps, updates=ts.updates, replay_fill=replay.size(ts.replay).astype(jnp.float32))
+    return ts.replace(key=key), metrics
+
+  def train(key, ratio=None):
+    ts = init(key, ratio)
+    return jax.lax.scan(lambda s, _: chunk(s), ts, None, num_chunks)
+
+  return DDPG(init=init, chunk=chunk, train=train, act=act, td_target=td_target, polyak=polyak, perturb=perturb,
+              action_distance=action_distance, adapt_scale=adapt_scale, replay=replay,
+              steps_per_iter=steps_per_iter, iters_per_chunk=iters_per_chunk, num_chunks=num_chunks)

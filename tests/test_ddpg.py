@@ -1,0 +1,140 @@
+"""DDPG: the critic target, Polyak averaging, parameter noise, replay sampling, learning, seed sweeps."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from mjx_starts import config, ddpg
+
+TINY = ("env=point_mass", "agent=ddpg", "total_steps=8000", "eval.every=2000", "eval.episodes=8",
+        "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=10", "ddpg.hidden=[32,32,32]",
+        "ddpg.batch_size=64", "ddpg.warmup_steps=500", "ddpg.replay_capacity=10000")
+
+
+@pytest.fixture(scope="module")
+def algo():
+  cfg = config.load(None, TINY)
+  return ddpg.make(cfg, envs.make(cfg.env))
+
+
+@pytest.fixture(scope="module")
+def nets():
+  """Actor and critic params as `algo.init` makes them (without building envs and buffers)."""
+  obs, act = jnp.zeros((1, 6)), jnp.zeros((1, 2))
+  return {"actor": ddpg.Actor((32, 32, 32), 2).init(jax.random.PRNGKey(0), obs),
+          "critic": ddpg.Critic((32, 32, 32)).init(jax.random.PRNGKey(1), obs, act)}
+
+
+def _constant_critic(params, c):
+  """Critic params whose output is `c` everywhere: zero weights, output bias c."""
+  zero = jax.tree.map(jnp.zeros_like, params)
+  out = zero["params"]["MLP_0"]["Dense_2"]
+  out = {**out, "bias": jnp.full_like(out["bias"], c)}
+  return {"params": {**zero["params"], "MLP_0": {**zero["params"]["MLP_0"], "Dense_2": out}}}
+
+
+def test_critic_target_cuts_terminations_and_bootstraps_truncations(algo, nets):
+  target = {"actor": nets["actor"], "critic": _constant_critic(nets["critic"], 5.0)}
+  # Three transitions: a plain step, a truncation (time limit: terminated 0), a termination.
+  reward = jnp.array([1.0, 2.0, 3.0])
+  terminated = jnp.array([0.0, 0.0, 1.0])
+  next_obs = jax.random.normal(jax.random.PRNGKey(1), (3, 6))
+  y = algo.td_target(target, reward, terminated, next_obs)
+  np.testing.assert_allclose(y, [1 + 0.99 * 5, 2 + 0.99 * 5, 3.0], rtol=1e-6)
+  # With real nets, the bootstrap is Q'(s', mu'(s')) of the next observation given.
+  y = algo.td_target(nets, reward, terminated, next_obs)
+  a = ddpg.Actor((32, 32, 32), 2).apply(nets["actor"], next_obs)
+  q = ddpg.Critic((32, 32, 32)).apply(nets["critic"], next_obs, a)
+  np.testing.assert_allclose(y, reward + 0.99 * (1 - terminated) * q, rtol=1e-6)
+  assert float(y[1]) != 2.0 and float(y[2]) == 3.0
+
+
+def test_polyak_update_is_exact(algo):
+  t = {"w": jnp.array([0.0, 1.0, -2.0], jnp.float32)}
+  o = {"w": jnp.array([1.0, 1.0, 2.0], jnp.float32)}
+  new = algo.polyak(t, o)
+  expected = np.float32(0.99) * np.asarray(t["w"]) + np.float32(1.0 - 0.99) * np.asarray(o["w"])
+  np.testing.assert_array_equal(new["w"], expected)
+  np.testing.assert_allclose(new["w"], [0.01, 1.0, -1.96], rtol=1e-6)
+
+
+def test_perturbation_leaves_layer_norm_alone(algo, nets):
+  actor = nets["actor"]
+  noisy = algo.perturb(actor, jax.random.PRNGKey(3), 0.2)
+  moved = []
+  for (path, a), b in zip(jax.tree_util.tree_flatten_with_path(actor)[0], jax.tree.leaves(noisy)):
+    name = jax.tree_util.keystr(path)
+    if "LayerNorm" in name:
+      np.testing.assert_array_equal(a, b, err_msg=name)
+    else:
+      assert np.all(np.asarray(a) != np.asarray(b)), name
+      moved.append((np.asarray(b) - np.asarray(a)).ravel())
+  assert np.std(np.concatenate(moved)) == pytest.approx(0.2, rel=0.05)
+  for a, b in zip(jax.tree.leaves(actor), jax.tree.leaves(algo.perturb(actor, jax.random.PRNGKey(3), 0.0))):
+    np.testing.assert_array_equal(a, b)
+
+
+def test_noise_adaption_moves_the_scale_towards_the_desired_distance(algo, nets):
+  assert float(algo.adapt_scale(0.2, 0.5)) == pytest.approx(0.2 / 1.01)   # too far: shrink
+  assert float(algo.adapt_scale(0.2, 0.05)) == pytest.approx(0.2 * 1.01)  # too close: grow
+  actor = nets["actor"]
+  obs = jax.random.normal(jax.random.PRNGKey(1), (256, 6))
+
+  @jax.jit
+  def adapt_many(scale, key):
+    def body(s, k):
+      return algo.adapt_scale(s, algo.action_distance(actor, k, s, obs)), s
+    return jax.lax.scan(body, scale, jax.random.split(key, 400))
+
+  for start in (2.0, 1e-3):
+    end, path = adapt_many(jnp.float32(start), jax.random.PRNGKey(2))
+    trend = np.diff(np.asarray(path))
+    assert (trend < 0).mean() > 0.9 if start > 1 else (trend > 0).mean() > 0.9
+    d = float(algo.action_distance(actor, jax.random.PRNGKey(9), end, obs))
+    assert 0.05 < d < 0.8, (start, float(end), d)
+
+
+def test_replay_sampling_never_returns_unwritten_slots(algo):
+  item = {"obs": jnp.zeros(6), "action": jnp.zeros(2), "reward": jnp.zeros(()), "next_obs": jnp.zeros(6),
+          "terminated": jnp.zeros(())}
+  rb = algo.replay
+  add, sample = jax.jit(rb.add), jax.jit(rb.sample, static_argnums=2)
+  for n_added, size in ((5, 5), (9_000, 1_000), (12_000, 1_000)):  # partly filled, nearly full, wrapped
+    state = rb.init(item)
+    written = np.arange(1, n_added + 1, dtype=np.float32)
+    for chunk in written.reshape(-1, size):
+      batch = jax.tree.map(lambda x: jnp.zeros((size,) + x.shape), item)
+      state = add(state, {**batch, "reward": jnp.asarray(chunk)})
+    items, idx, _ = sample(state, jax.random.PRNGKey(n_added), 4096)
+    live = set(written[-10_000:].tolist())  # capacity 10,000: the oldest were overwritten
+    assert set(np.asarray(items["reward"]).tolist()) <= live
+    assert np.all(np.asarray(idx) < min(n_added, 10_000))
+
+
+# --- whole runs -------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def runs(algo):
+  keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
+  swept = jax.jit(jax.vmap(algo.train))(keys)
+  single = jax.jit(algo.train)
+  return swept, [single(k) for k in keys]
+
+
+def test_tiny_run_improves_its_greedy_return(runs):
+  _, singles = runs
+  for ts, m in singles:
+    ret = np.asarray(m["eval_return"])
+    # A random-ish greedy actor scores about -33 on PointMass; learning reaches about -20 by 8k steps.
+    assert ret[-2:].mean() > ret[0] + 5 and ret[-2:].mean() > -26, ret
+    assert int(ts.updates) > 0 and float(m["active"][-1]) == 1.0
+    assert np.all(np.isfinite(np.asarray(m["critic_loss"])))
+
+
+def test_vmapped_seeds_equal_single_runs(runs):
+  (swept_ts, swept_m), singles = runs
+  for i, (ts, m) in enumerate(singles):
+    for k in m:
+      np.testing.assert_allclose(np.asarray(swept_m[k])[i], m[k], rtol=1e-4, atol=1e-5, err_msg=k)
+    for a, b in zip(jax.tree.leaves(swept_ts.params), jax.tree.leaves(ts.params)):
+      np.testing.assert_allclose(np.asarray(a)[i], b, rtol=1e-4, atol=1e-5)

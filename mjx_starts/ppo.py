@@ -39,10 +39,28 @@ class TrainState:
   ratio: jax.Array     # start ratio (traced, so sweeps can vmap over it)
 
 
+def gae(reward, terminated, done, v, v_next, gamma, lam):
+  """TD errors, GAE advantages and value targets over a rollout [L, N], with partial-episode bootstrapping.
+
+  `v_next` is V of the true next observation (the final one at an episode's end). Terminations cut
+  the bootstrap; truncations (time limits, buffer horizons) keep it. Any episode end (`done`) cuts
+  the advantage recursion, since the next row belongs to a new episode.
+  """
+  delta = reward + gamma * (1.0 - terminated) * v_next - v
+
+  def back(acc, x):
+    d, end = x
+    acc = d + gamma * lam * (1.0 - end) * acc
+    return acc, acc
+  _, adv = jax.lax.scan(back, jnp.zeros_like(delta[0]), (delta, done), reverse=True)
+  return delta, adv, adv + v
+
+
 class PPO(NamedTuple):
   init: Any
   chunk: Any
   train: Any
+  iterate: Any         # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
   act: Any             # act(params, obs_stats, obs, key, deterministic) -> action
   steps_per_iter: int
   iters_per_chunk: int
@@ -94,18 +112,6 @@ def make(cfg: Config, env) -> PPO:
     return total, {"policy_loss": pg, "value_loss": v_loss, "entropy": entropy,
                    "approx_kl": (mb["logp"] - logp).mean(), "clip_frac": (jnp.abs(ratio - 1) > p.clip_eps).mean()}
 
-  # --- the targets: GAE with partial-episode bootstrapping --------------------------------------------
-  def advantages(tr, v, v_next):
-    """[L, N] TD errors, GAE advantages and value targets. Truncations bootstrap from V(s'_final)."""
-    delta = tr["reward"] + p.gamma * (1.0 - tr["terminated"]) * v_next - v
-
-    def back(gae, x):
-      d, done = x
-      gae = d + p.gamma * p.gae_lambda * (1.0 - done) * gae
-      return gae, gae
-    _, adv = jax.lax.scan(back, jnp.zeros_like(delta[0]), (delta, tr["done"]), reverse=True)
-    return delta, adv, adv + v
-
   # --- one iteration: rollout, buffer insert, update ------------------------------------------------
   def iteration(ts: TrainState, _):
     key, k_roll, k_upd = jax.random.split(ts.key, 3)
@@ -122,7 +128,7 @@ def make(cfg: Config, env) -> PPO:
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
     v = value.apply(params["value"], obs)
     v_next = value.apply(params["value"], next_obs)
-    delta, adv, target = advantages(tr, v, v_next)
+    delta, adv, target = gae(tr["reward"], tr["terminated"], tr["done"], v, v_next, p.gamma, p.gae_lambda)
     buf = starts.feed_flat(cfg.starts, buffer, buf, tr, delta)
 
     data = {"obs": obs, "raw_action": tr["aux"]["raw_action"], "logp": tr["aux"]["logp"], "adv": adv,
@@ -149,9 +155,12 @@ def make(cfg: Config, env) -> PPO:
     ts = ts.replace(params=params, opt_state=opt_state, obs_stats=stats, restarts=rs, buffer=buf, key=key, steps=steps)
     return ts, metrics
 
+  def iterate(ts: TrainState):
+    return jax.lax.scan(iteration, ts, None, iters_per_chunk)
+
   def chunk(ts: TrainState):
     """`iters_per_chunk` iterations, then one evaluation from the original starts."""
-    ts, m = jax.lax.scan(iteration, ts, None, iters_per_chunk)
+    ts, m = iterate(ts)
     metrics = jax.tree.map(jnp.mean, m)
     key, k_eval = jax.random.split(ts.key)
     metrics.update(evaluate.evaluate(
@@ -164,5 +173,5 @@ def make(cfg: Config, env) -> PPO:
     ts = init(key, ratio)
     return jax.lax.scan(lambda s, _: chunk(s), ts, None, num_chunks)
 
-  return PPO(init=init, chunk=chunk, train=train, act=act, steps_per_iter=steps_per_iter,
+  return PPO(init=init, chunk=chunk, train=train, iterate=iterate, act=act, steps_per_iter=steps_per_iter,
              iters_per_chunk=iters_per_chunk, num_chunks=num_chunks)

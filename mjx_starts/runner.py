@@ -11,8 +11,8 @@ a message naming the metric and the step; the last good checkpoint stays untouch
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
-import math
 import os
 import time
 from typing import Optional
@@ -48,13 +48,19 @@ def sweep(cfg) -> tuple[jax.Array, jax.Array, list[dict]]:
 
 
 def build(cfg):
-  """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep."""
+  """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep of `cfg`."""
+  keys, ratios, labels = sweep(cfg)
+  algo, init, chunk = _compiled(dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0))
+  return algo, lambda: init(keys, ratios), chunk, labels
+
+
+@functools.lru_cache(maxsize=4)
+def _compiled(cfg):
+  """Cached per config up to run labels and seeds, so resumed runs and sweeps of other seeds in the
+  same process reuse one compiled program."""
   env = envs.make(cfg.env)
   algo = agent_module(cfg).make(cfg, env)
-  keys, ratios, labels = sweep(cfg)
-  init = jax.jit(lambda: jax.vmap(algo.init)(keys, ratios))
-  chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
-  return algo, init, chunk, labels
+  return algo, jax.jit(jax.vmap(algo.init)), jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
 
 
 def _check_finite(metrics: dict, step: int):

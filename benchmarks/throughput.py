@@ -1,0 +1,134 @@
+"""PPO throughput on halfcheetah with Brax PPO's published hyperparameters, in one process, one device.
+
+  (a) raw env steps/s: vmapped `env.step` with random actions, no resets;
+  (b) our PPO, no start buffer; (c) our PPO with the flat TD-prioritized buffer at ratio 0.1;
+  (d) `brax.training` PPO (with a shim for the removed `jax.device_put_replicated`).
+For b, c, d: training steps/s with evaluation excluded, and the wall-clock of a whole run of
+`--steps` steps with 3 evaluations, compile included. Prints the ratios b/d, c/b, b/a, wall(b)/wall(d).
+
+  python benchmarks/throughput.py [--parts abc|d] [--envs 2048] [--steps 8500000]
+"""
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax
+import jax.numpy as jnp
+
+import envs
+from mjx_starts import config, ppo
+
+UNROLL, BATCH, MINIBATCHES, EPOCHS = 20, 512, 32, 8  # Brax PPO halfcheetah
+
+
+def raw(env, n, steps=1000):
+  state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
+
+  @jax.jit
+  def run(state, key):
+    def body(s, k):
+      a = jax.random.uniform(k, (n, env.action_size), minval=-1, maxval=1)
+      return jax.vmap(env.step)(s, a), None
+    return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+  jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
+  t = time.perf_counter()
+  jax.block_until_ready(run(state, jax.random.PRNGKey(2)))
+  return n * steps / (time.perf_counter() - t)
+
+
+def ours(n, steps, buffer: bool):
+  unroll = UNROLL * BATCH * MINIBATCHES // n  # Brax collects batch*minibatches sequences of UNROLL steps
+  per_iter = n * unroll
+  iters = -(-steps // (3 * per_iter))
+  starts = ["starts.buffer=none"] if not buffer else [
+      "starts.buffer=flat", "starts.ratio=0.1", "starts.horizon=10", "starts.prioritized=true",
+      "starts.capacity=20000", "starts.store_every=8"]
+  cfg = config.load("configs/halfcheetah_fast.yaml", (
+      f"ppo.num_envs={n}", f"ppo.unroll_length={unroll}", f"ppo.num_minibatches={MINIBATCHES}",
+      f"ppo.update_epochs={EPOCHS}", f"eval.every={iters * per_iter}", f"total_steps={3 * iters * per_iter}",
+      *starts))
+  env = envs.make(cfg.env)
+  t0 = time.perf_counter()
+  algo = ppo.make(cfg, env)
+  init, chunk, iterate = jax.jit(algo.init), jax.jit(algo.chunk, donate_argnums=0), jax.jit(algo.iterate)
+  ts = init(jax.random.PRNGKey(0))
+  for _ in range(algo.num_chunks):
+    ts, m = chunk(ts)
+    jax.block_until_ready(m)
+  wall = time.perf_counter() - t0
+  done = int(m["steps"])
+  # Steps/s without evaluation: time `iterate` (compiled separately, warmed up first).
+  ts2 = init(jax.random.PRNGKey(1))
+  ts2, _ = iterate(ts2)
+  jax.block_until_ready(ts2)
+  t = time.perf_counter()
+  ts2, _ = iterate(ts2)
+  jax.block_until_ready(ts2)
+  sps = iters * per_iter / (time.perf_counter() - t)
+  return {"sps": sps, "wall": wall, "steps": done, "eval_return": float(m["eval_return"])}
+
+
+def brax_ppo(n, steps):
+  if not hasattr(jax, "device_put_replicated"):  # removed from JAX; Brax PPO still calls it
+    jax.device_put_replicated = lambda x, devices: jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x)
+  from brax import envs as brax_envs
+  from brax.training.agents.ppo import train as brax_train
+  times, sps = [time.perf_counter()], []
+
+  def progress(step, metrics):
+    times.append(time.perf_counter())
+    if "training/sps" in metrics:
+      sps.append(float(metrics["training/sps"]))
+  env = brax_envs.get_environment("halfcheetah", backend="mjx")
+  t0 = time.perf_counter()
+  _, _, metrics = brax_train.train(
+      environment=env, num_timesteps=steps, num_evals=3, reward_scaling=1, episode_length=1000,
+      normalize_observations=True, action_repeat=1, unroll_length=UNROLL, num_minibatches=MINIBATCHES,
+      num_updates_per_batch=EPOCHS, discounting=0.95, learning_rate=6e-4, entropy_cost=1e-2,
+      num_envs=n, batch_size=BATCH, seed=0, progress_fn=progress)
+  wall = time.perf_counter() - t0
+  return {"sps": max(sps) if sps else float("nan"), "wall": wall, "steps": steps,
+          "eval_return": float(metrics.get("eval/episode_reward", float("nan")))}
+
+
+def main():
+  ap = argparse.ArgumentParser()
+  ap.add_argument("--parts", default="abcd")
+  ap.add_argument("--envs", type=int, default=2048)
+  ap.add_argument("--steps", type=int, default=8_500_000)
+  ap.add_argument("--json", default=None)
+  ap.add_argument("--batch", type=int, default=512, help="Brax batch_size (smaller only for a CPU smoke test)")
+  args = ap.parse_args()
+  global BATCH
+  BATCH = args.batch
+  env = envs.make("halfcheetah")
+  res = {"device": str(jax.devices()[0].device_kind), "envs": args.envs}
+  if "a" in args.parts:
+    res["a_raw_sps"] = raw(env, args.envs)
+    print(f"(a) raw env steps/s: {res['a_raw_sps']:,.0f}", flush=True)
+  if "b" in args.parts:
+    res["b"] = ours(args.envs, args.steps, buffer=False)
+    print("(b) ours, no buffer:", res["b"], flush=True)
+  if "c" in args.parts:
+    res["c"] = ours(args.envs, args.steps, buffer=True)
+    print("(c) ours, flat prioritized, ratio 0.1:", res["c"], flush=True)
+  if "d" in args.parts:
+    res["d"] = brax_ppo(args.envs, args.steps)
+    print("(d) brax PPO:", res["d"], flush=True)
+  if "b" in res and "d" in res:
+    print(f"b/d = {res['b']['sps'] / res['d']['sps']:.2f}   wall(b)/wall(d) = {res['b']['wall'] / res['d']['wall']:.2f}")
+  if "b" in res and "c" in res:
+    print(f"c/b = {res['c']['sps'] / res['b']['sps']:.2f}")
+  if "b" in res and "a_raw_sps" in res:
+    print(f"b/a = {res['b']['sps'] / res['a_raw_sps']:.2f}")
+  if args.json:
+    with open(args.json, "w") as f:
+      json.dump(res, f, indent=1)
+
+
+if __name__ == "__main__":
+  main()

@@ -1,0 +1,112 @@
+"""PPO: partial-episode bootstrapping, seed sweeps as one program, exact resume, config errors, learning."""
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from mjx_starts import checkpoint, config, ppo, runner
+
+TINY = ("env=point_mass", "total_steps=8192", "eval.every=2048", "eval.episodes=4",
+        "ppo.num_envs=8", "ppo.unroll_length=32", "ppo.num_minibatches=4", "ppo.update_epochs=2",
+        "ppo.learning_rate=0.003", "ppo.hidden=[16,16]",
+        "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=5", "starts.prioritized=true",
+        "starts.capacity=256", "starts.min_fill=16")
+
+
+def test_gae_bootstraps_truncations_and_cuts_terminations():
+  g, lam = 0.9, 0.5
+  # One env, three steps: step 0 continues, step 1 is truncated (time limit), step 2 terminates.
+  r = jnp.array([[1.0], [2.0], [3.0]])
+  term = jnp.array([[0.0], [0.0], [1.0]])
+  done = jnp.array([[0.0], [1.0], [1.0]])
+  v = jnp.array([[0.5], [0.25], [0.75]])
+  v_next = jnp.array([[0.25], [4.0], [8.0]])  # V of the true final obs at the truncation is 4
+  delta, adv, target = ppo.gae(r, term, done, v, v_next, g, lam)
+  d = np.array([1 + g * 0.25 - 0.5, 2 + g * 4.0 - 0.25, 3 - 0.75])
+  np.testing.assert_allclose(delta[:, 0], d, rtol=1e-6)
+  np.testing.assert_allclose(adv[:, 0], [d[0] + g * lam * d[1], d[1], d[2]], rtol=1e-6)
+  np.testing.assert_allclose(target[:, 0], np.asarray(adv[:, 0]) + np.asarray(v[:, 0]), rtol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def sweep_run(tmp_path_factory):
+  """Two seeds as one vmapped program: 2 chunks, stop, resume 2 chunks; and 4 chunks straight."""
+  out = tmp_path_factory.mktemp("runs")
+  cfg = config.load(None, TINY + ("num_seeds=2", "name=resumed"))
+  runner.run(cfg, str(out), max_chunks=2, progress=False)
+  runner.run(cfg, str(out), resume=True, max_chunks=2, progress=False)
+  straight = config.load(None, TINY + ("num_seeds=2", "name=straight"))
+  runner.run(straight, str(out), progress=False)
+  return out, cfg
+
+
+def _rows(path):
+  return [json.loads(l) for l in open(path)]
+
+
+def test_resume_equals_straight_run_bit_for_bit(sweep_run):
+  out, cfg = sweep_run
+  resumed, straight = _rows(out / "resumed" / "metrics.jsonl"), _rows(out / "straight" / "metrics.jsonl")
+  assert [r["chunk"] for r in resumed] == [1, 1, 2, 2, 3, 3, 4, 4]
+  for a, b in zip(resumed, straight):
+    assert a == b
+  _, init, _, _ = runner.build(cfg)
+  template = init()
+  s1, step1 = checkpoint.restore(str(out / "resumed" / "checkpoints"), template)
+  s2, step2 = checkpoint.restore(str(out / "straight" / "checkpoints"), template)
+  assert step1 == step2 == 4
+  for a, b in zip(jax.tree.leaves(s1), jax.tree.leaves(s2)):
+    np.testing.assert_array_equal(a, b)
+
+
+def test_vmapped_seeds_equal_runs_made_one_by_one(sweep_run):
+  out, _ = sweep_run
+  swept = _rows(out / "straight" / "metrics.jsonl")
+  for seed in (0, 1):
+    single = config.load(None, TINY + (f"seed={seed}", "num_seeds=1", f"name=single{seed}", "checkpoint_every=0"))
+    runner.run(single, str(out), progress=False)
+    rows = _rows(out / f"single{seed}" / "metrics.jsonl")
+    mine = [r for r in swept if r["seed"] == seed]
+    assert len(rows) == len(mine) == 4
+    for a, b in zip(rows, mine):
+      assert a.keys() == b.keys()
+      for k in a:
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-5, atol=1e-6, err_msg=k)
+
+
+def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
+  out, _ = sweep_run
+  rows = _rows(out / "straight" / "metrics.jsonl")
+  first = np.mean([r["eval_return"] for r in rows if r["chunk"] == 1])
+  last = np.mean([r["eval_return"] for r in rows if r["chunk"] == 4])
+  assert last > first + 2.0
+  # slots mode: 2 of 8 slots restart from the buffer once it has min_fill states.
+  assert all(r["buffered_step_share"] <= 0.25 for r in rows)
+  assert rows[-1]["buffered_step_share"] == pytest.approx(0.25)
+  assert rows[-1]["buffer_fill"] == 256
+
+
+@pytest.mark.parametrize("override, message", [
+    ("ppo.learning_rate=-1", "ppo.learning_rate: got -1.0; allowed: >= 0.0"),
+    ("starts.buffer=fifo", "starts.buffer: got 'fifo'; allowed: none, flat, episodic"),
+    ("ppo.num_env=3", "ppo.num_env: unknown key; allowed: "),
+    ("ppo.num_envs=2.5", "ppo.num_envs: got 2.5; allowed: an integer"),
+    ("env=cartpole", "env: got 'cartpole'; allowed: "),
+    ("starts.ratio=1.5", "starts.ratio: got 1.5; allowed: <= 1.0"),
+    ("starts.ratio=0.2", "starts.ratio: a ratio > 0 needs starts.buffer"),
+])
+def test_bad_config_values_name_the_key_and_allowed_values(override, message):
+  with pytest.raises(config.ConfigError) as e:
+    config.load(None, (override,))
+  assert message in str(e.value)
+
+
+def test_shipped_configs_load_and_validate():
+  import glob
+  paths = sorted(glob.glob("configs/**/*.yaml", recursive=True))
+  assert paths
+  for path in paths:
+    config.load(path)

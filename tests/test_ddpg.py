@@ -113,28 +113,46 @@ def test_replay_sampling_never_returns_unwritten_slots(algo):
 
 
 # --- whole runs -------------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def runs(algo):
+LEARN = ("total_steps=16000", "eval.every=4000", "eval.episodes=16", "ddpg.updates_per_step=20",
+         "ddpg.replay_capacity=20000")
+SHORT = ("total_steps=400", "eval.every=200", "eval.episodes=2", "ddpg.warmup_steps=0", "ddpg.batch_size=32",
+         "ddpg.adapt_every=5")
+
+
+def _algo(extra):
+  cfg = config.load(None, TINY + extra)
+  return ddpg.make(cfg, envs.make(cfg.env))
+
+
+def test_tiny_run_improves_its_greedy_return():
+  ts, m = jax.jit(_algo(LEARN).train)(jax.random.PRNGKey(0))
+  ret = np.asarray(m["eval_return"])
+  # The initial actor (actions ~0) scores about -30 on PointMass; 4 seeds reached -16..-20 by 16k steps.
+  assert ret[-1] > -24 and ret[-1] > ret[0] + 3, ret
+  assert int(ts.updates) > 0 and np.all(np.asarray(m["active"])[1:] == 1.0)
+  assert np.all(np.isfinite(np.asarray(m["critic_loss"])))
+  assert float(m["noise_scale"][-1]) < 0.2  # the initial perturbation moves actions by far more than 0.2
+
+
+def test_vmapped_seeds_equal_single_runs():
+  """`jax.vmap(train)` over 2 seeds equals `train` per seed, up to float reassociation.
+
+  Batched and unbatched matmuls on XLA:CPU differ by ~1e-7 per iteration; training (and discrete
+  events such as terminations) amplifies that, so the run is short (100 updates) and the tolerance
+  1e-4 relative; counters and integer state must match exactly.
+  """
+  algo = _algo(SHORT)
   keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
-  swept = jax.jit(jax.vmap(algo.train))(keys)
+  swept_ts, swept_m = jax.jit(jax.vmap(algo.train))(keys)
   single = jax.jit(algo.train)
-  return swept, [single(k) for k in keys]
-
-
-def test_tiny_run_improves_its_greedy_return(runs):
-  _, singles = runs
-  for ts, m in singles:
-    ret = np.asarray(m["eval_return"])
-    # A random-ish greedy actor scores about -33 on PointMass; learning reaches about -20 by 8k steps.
-    assert ret[-2:].mean() > ret[0] + 5 and ret[-2:].mean() > -26, ret
-    assert int(ts.updates) > 0 and float(m["active"][-1]) == 1.0
-    assert np.all(np.isfinite(np.asarray(m["critic_loss"])))
-
-
-def test_vmapped_seeds_equal_single_runs(runs):
-  (swept_ts, swept_m), singles = runs
-  for i, (ts, m) in enumerate(singles):
+  for i, key in enumerate(keys):
+    ts, m = single(key)
+    assert int(ts.updates) == int(swept_ts.updates[i]) == 100
     for k in m:
       np.testing.assert_allclose(np.asarray(swept_m[k])[i], m[k], rtol=1e-4, atol=1e-5, err_msg=k)
-    for a, b in zip(jax.tree.leaves(swept_ts.params), jax.tree.leaves(ts.params)):
-      np.testing.assert_allclose(np.asarray(a)[i], b, rtol=1e-4, atol=1e-5)
+    for a, b in zip(jax.tree.leaves(swept_ts), jax.tree.leaves(ts)):
+      a = np.asarray(a)[i]
+      if a.dtype.kind == "f":
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+      else:
+        np.testing.assert_array_equal(a, b)

@@ -1,0 +1,278 @@
+"""Reproduce the paper's sparse-reward figures (paper 5.1: Figure 2 FetchReach, Figure 3 Thrower).
+
+    python -m mjx_starts.reproduce fig2|fig3 [--out runs] [--max-chunks N] [--resume] [--plot-only]
+                                   [--only SUBSTRING] [--set key=value ...]
+
+Each arm is one config of `configs/paper/` (`fig2_*.yaml`, `fig3_*.yaml`) and runs through
+`runner.run` as one vmapped program over its seeds (and its `ratios:` sweep). Then the figure is drawn
+in the paper's layout, mean success with a standard-error band across seeds, one line per ratio and
+the baseline in the same axes (Figure 2: PPO | DDPG panels), to `<out>/<fig>.png`, and a markdown
+table to `<out>/<fig>.md`: final success per arm, steps until the mean reaches 90 % success, the
+share of seeds that reach 100 %, wall-clock and card.
+
+Figure 3 keeps only seeds with a goal hit in their first 50,000 training steps (paper 5.1.2): a run
+is kept when a chunk ending at or before 50,000 steps has `train_success > 0` (the share of that
+chunk's finished training episodes that hit the goal), and the table says how many were kept.
+
+`--max-chunks N` runs N more chunks per arm, `--resume` continues from the checkpoints (so a long
+sweep splits into calls), `--plot-only` draws from the metrics already in `<out>/`. The wall-clock
+of each arm (compile included, summed over resumed calls) and the device kind go to
+`<out>/<config name>/reproduce.json`.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from typing import Optional
+
+if "cuda" not in os.environ.get("JAX_PLATFORMS", "") and "--xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
+  # MJX on XLA:CPU is much slower with fusion emitters on (README, "CPU speed"); same rule as train.py.
+  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
+
+import numpy as np
+
+from mjx_starts import config as config_lib, plots
+
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "paper")
+TARGET = 0.9          # "steps to reach 90 % success": first evaluation where the mean over seeds >= 0.9
+FULL_ROUNDS = 5       # a seed "reaches 100 %" with success 1.0 in this many consecutive evaluations
+
+
+@dataclasses.dataclass(frozen=True)
+class Figure:
+  """One paper figure: panels of config names (one arm each), the success metric and the seed filter."""
+
+  name: str
+  title: str
+  metric: str
+  panels: tuple                     # ((panel title, (config name, ...)), ...)
+  hit_within: Optional[int] = None  # keep only runs with a training goal hit within this many steps
+
+
+FIGURES = {
+    "fig2": Figure("fig2", "FetchReach (paper Figure 2)", "eval_success",
+                   (("PPO", ("fig2_fetch_reach_ppo_baseline", "fig2_fetch_reach_ppo_episodic")),
+                    ("DDPG", ("fig2_fetch_reach_ddpg_baseline", "fig2_fetch_reach_ddpg_episodic")))),
+    "fig3": Figure("fig3", "Thrower, PPO (paper Figure 3)", "eval_any_success",
+                   (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
+                   hit_within=50_000),
+}
+
+
+def arms(fig: Figure) -> list[str]:
+  return [name for _, names in fig.panels for name in names]
+
+
+def load_config(name: str, overrides: tuple = ()):
+  return config_lib.load(os.path.join(CONFIG_DIR, name + ".yaml"), overrides)
+
+
+# --- the seed filter (paper 5.1.2) ------------------------------------------------------------------
+def hit_runs(rows: list[dict], within: int) -> set:
+  """(ratio, seed) of the runs with `train_success > 0` in a chunk ending at or before `within` steps."""
+  return {(r["ratio"], r["seed"]) for r in rows if r["steps"] <= within and r.get("train_success", 0.0) > 0}
+
+
+def keep_runs(rows: list[dict], within: Optional[int]) -> list[dict]:
+  if within is None:
+    return rows
+  kept = hit_runs(rows, within)
+  return [r for r in rows if (r["ratio"], r["seed"]) in kept]
+
+
+# --- the table's numbers ------------------------------------------------------------------------------
+def summarize(rows: list[dict], metric: str) -> dict:
+  """{ratio: stats} over the runs in `rows`: seeds, final mean and standard error, steps until the mean
+  curve first reaches `TARGET` (None: never) and the share of seeds with `FULL_ROUNDS` consecutive
+  evaluations at 1.0."""
+  out = {}
+  for ratio, (steps, mean, se) in sorted(plots.mean_se(rows, metric).items()):
+    series: dict = {}
+    for r in rows:
+      if r["ratio"] == ratio and metric in r:
+        series.setdefault(r["seed"], []).append((r["chunk"], r[metric]))
+    full = sum(_longest_run([v for _, v in sorted(s)]) >= FULL_ROUNDS for s in series.values())
+    reached = np.nonzero(mean >= TARGET - 1e-9)[0]
+    out[ratio] = {"seeds": len(series), "final": float(mean[-1]), "final_se": float(se[-1]),
+                  "steps_to_target": int(steps[reached[0]]) if len(reached) else None,
+                  "full_share": full / len(series), "full_seeds": int(full),
+                  "curve": (steps, mean, se)}
+  return out
+
+
+def _longest_run(values) -> int:
+  best = cur = 0
+  for v in values:
+    cur = cur + 1 if v >= 1.0 else 0
+    best = max(best, cur)
+  return best
+
+
+# --- running ----------------------------------------------------------------------------------------
+def run(fig: Figure, out: str, resume: bool = False, max_chunks: Optional[int] = None, only: str = "",
+        overrides: tuple = (), progress: bool = True):
+  """Train every arm of `fig` (each one vmapped program); records wall-clock and card per arm."""
+  import jax
+  from mjx_starts import runner
+  for name in arms(fig):
+    if only and only not in name:
+      continue
+    cfg = load_config(name, overrides)
+    folder = os.path.join(out, cfg.name)
+    record_path = os.path.join(folder, "reproduce.json")
+    algo, *_ = runner.build(cfg)
+    if resume and _last_chunk(os.path.join(folder, "metrics.jsonl")) >= algo.num_chunks:
+      print(f"{cfg.name}: complete ({algo.num_chunks} chunks), skipped")
+      continue
+    t0 = time.time()
+    folder, loop_s = runner.run(cfg, out, resume=resume, max_chunks=max_chunks, progress=progress)
+    wall = time.time() - t0
+    record = _read_json(record_path) if resume else {}
+    record = {"wall_s": record.get("wall_s", 0.0) + wall, "loop_s": record.get("loop_s", 0.0) + loop_s,
+              "calls": record.get("calls", 0) + 1, "device": jax.devices()[0].device_kind,
+              "chunks": _last_chunk(os.path.join(folder, "metrics.jsonl")), "num_chunks": algo.num_chunks}
+    with open(record_path, "w") as f:
+      json.dump(record, f, indent=1)
+    print(f"{cfg.name}: {wall:.0f} s this call, {record['chunks']}/{algo.num_chunks} chunks")
+
+
+def _last_chunk(metrics_path: str) -> int:
+  if not os.path.exists(metrics_path):
+    return 0
+  return max((r["chunk"] for r in plots.load(metrics_path)), default=0)
+
+
+def _read_json(path: str) -> dict:
+  if not os.path.exists(path):
+    return {}
+  with open(path) as f:
+    return json.load(f)
+
+
+# --- the figure and the table -------------------------------------------------------------------------
+def _line_label(cfg, ratio: float) -> str:
+  return "baseline" if cfg.starts.buffer == "none" else f"{cfg.starts.buffer} {ratio:.0%}"
+
+
+def draw(fig: Figure, out: str, overrides: tuple = ()) -> tuple[str, str, list[dict]]:
+  """Draw `<out>/<fig>.png` and write `<out>/<fig>.md` from the arms' metrics; returns (png, md, table
+  rows). Arms without metrics are left out (and named in the table)."""
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  table, missing = [], []
+  mpl_fig, axes = plt.subplots(1, len(fig.panels), figsize=(5.5 * len(fig.panels), 4), squeeze=False)
+  for ax, (panel, names) in zip(axes[0], fig.panels):
+    lines = []
+    for name in names:
+      cfg = load_config(name, overrides)
+      path = os.path.join(out, cfg.name, "metrics.jsonl")
+      if not os.path.exists(path):
+        missing.append(cfg.name)
+        continue
+      rows = plots.load(path)
+      run_seeds = {(r["ratio"], r["seed"]) for r in rows}
+      kept_rows = keep_runs(rows, fig.hit_within)
+      record = _read_json(os.path.join(out, cfg.name, "reproduce.json"))
+      stats = summarize(kept_rows, fig.metric)
+      for ratio in sorted({r for r, _ in run_seeds}):
+        s = stats.get(ratio)
+        label = _line_label(cfg, ratio)
+        table.append({"arm": f"{panel} {label}", "config": cfg.name, "ratio": ratio,
+                      "seeds_run": sum(1 for r, _ in run_seeds if r == ratio),
+                      "seeds": s["seeds"] if s else 0,
+                      "final": s["final"] if s else None, "final_se": s["final_se"] if s else None,
+                      "steps_to_target": s["steps_to_target"] if s else None,
+                      "full_share": s["full_share"] if s else None, "full_seeds": s["full_seeds"] if s else 0,
+                      "wall_s": record.get("wall_s"), "device": record.get("device")})
+        if s:
+          lines.append((ratio, label, s["curve"]))
+    for i, (ratio, label, (x, m, se)) in enumerate(lines):
+      color = "black" if label == "baseline" else f"C{i}"
+      ax.plot(x, m, label=label, color=color)
+      ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
+    ax.set_title(panel)
+    ax.set_xlabel("training steps")
+    ax.set_ylabel("success rate" + (" (any of the evaluation episodes)" if fig.metric == "eval_any_success" else ""))
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    if lines:
+      ax.legend(loc="lower right")
+  mpl_fig.suptitle(fig.title)
+  mpl_fig.tight_layout()
+  os.makedirs(out, exist_ok=True)
+  png = os.path.join(out, f"{fig.name}.png")
+  mpl_fig.savefig(png, dpi=120)
+  plt.close(mpl_fig)
+
+  md = os.path.join(out, f"{fig.name}.md")
+  with open(md, "w") as f:
+    f.write(markdown(fig, table, missing))
+  return png, md, table
+
+
+def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
+  lines = [f"## {fig.title}", "",
+           f"Metric `{fig.metric}`, mean over seeds. Final: last evaluation, ± standard error. "
+           f"Steps to {TARGET:.0%}: first evaluation where the mean reaches it. Reaching 100 %: success 1.0 "
+           f"in {FULL_ROUNDS} consecutive evaluations. Wall-clock: the arm's whole program (all its ratios), "
+           "compile included.", ""]
+  if fig.hit_within is not None:
+    lines += [f"Seed filter (paper 5.1.2): only seeds with a training goal hit within their first "
+              f"{fig.hit_within:,} steps are kept; 'seeds' shows kept / run.", ""]
+  lines += ["| arm | seeds | final success | steps to 90 % | seeds reaching 100 % | wall-clock | device |",
+            "|---|---|---|---|---|---|---|"]
+  for t in table:
+    seeds = f"{t['seeds']} / {t['seeds_run']}" if fig.hit_within is not None else f"{t['seeds']}"
+    final = "–" if t["final"] is None else f"{t['final']:.3f} ± {t['final_se']:.3f}"
+    reach = "never" if t["steps_to_target"] is None else f"{t['steps_to_target']:,}"
+    if t["final"] is None:
+      reach = "–"
+    full = "–" if t["full_share"] is None else f"{t['full_share']:.0%} ({t['full_seeds']}/{t['seeds']})"
+    wall = "–" if t["wall_s"] is None else f"{t['wall_s']:.0f} s"
+    lines.append(f"| {t['arm']} | {seeds} | {final} | {reach} | {full} | {wall} | {t['device'] or '–'} |")
+  if missing:
+    lines += ["", "No metrics yet for: " + ", ".join(missing)]
+  return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+  parser = argparse.ArgumentParser(prog="python -m mjx_starts.reproduce", description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser.add_argument("figure", choices=sorted(FIGURES))
+  parser.add_argument("--out", default="runs", help="folder for run folders and the figure (default: runs)")
+  parser.add_argument("--max-chunks", type=int, default=None, help="run at most this many more chunks per arm")
+  parser.add_argument("--resume", action="store_true", help="continue each arm from its last checkpoint")
+  parser.add_argument("--plot-only", action="store_true", help="draw the figure and table from existing metrics")
+  parser.add_argument("--only", default="", help="run only the arms whose config name contains this")
+  parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                      help="config override for every arm (e.g. num_seeds=2), repeatable")
+  parser.add_argument("--no-progress", action="store_true")
+  args = parser.parse_args(argv)
+  fig = FIGURES[args.figure]
+  overrides = tuple(args.overrides)
+  try:
+    for name in arms(fig):
+      load_config(name, overrides)
+  except config_lib.ConfigError as e:
+    parser.exit(2, f"config error: {e}\n")
+  if not args.plot_only:
+    from mjx_starts import runner
+    try:
+      run(fig, args.out, resume=args.resume, max_chunks=args.max_chunks, only=args.only, overrides=overrides,
+          progress=not args.no_progress)
+    except runner.NonFiniteError as e:
+      parser.exit(3, f"stopped: {e}\n")
+  png, md, _ = draw(fig, args.out, overrides)
+  with open(md) as f:
+    print(f.read())
+  print(f"figure: {png}\ntable: {md}")
+
+
+if __name__ == "__main__":
+  main(sys.argv[1:])

@@ -1,0 +1,127 @@
+"""The paper-reproduction machinery at tiny scale: configs, the seed filter, the table and the figure."""
+import glob
+import json
+import os
+
+import pytest
+
+from mjx_starts import config, reproduce
+
+PAPER = reproduce.CONFIG_DIR
+
+
+def _write(out, name, series, key="eval_success", extra=None, step=10_000):
+  """metrics.jsonl for `name` from {(ratio, seed): [metric per chunk]} (+ {(ratio, seed): {key: [...]}})."""
+  os.makedirs(os.path.join(out, name), exist_ok=True)
+  with open(os.path.join(out, name, "metrics.jsonl"), "w") as f:
+    for (ratio, seed), values in series.items():
+      for c, v in enumerate(values):
+        row = {"chunk": c + 1, "seed": seed, "ratio": ratio, "steps": step * (c + 1), key: v}
+        for k, vs in ((extra or {}).get((ratio, seed)) or {}).items():
+          row[k] = vs[c]
+        f.write(json.dumps(row) + "\n")
+
+
+def test_every_paper_config_loads():
+  names = sorted(os.path.basename(p)[:-5] for p in glob.glob(os.path.join(PAPER, "fig[23]_*.yaml")))
+  assert names == sorted(n for f in reproduce.FIGURES.values() for n in reproduce.arms(f))
+  for path in glob.glob(os.path.join(PAPER, "*.yaml")):
+    cfg = config.load(path)
+    assert cfg.name == os.path.basename(path)[:-5]
+
+
+def test_paper_settings():
+  ppo = config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_episodic.yaml"))
+  assert (ppo.num_seeds, ppo.ratios, ppo.ppo.learning_rate, ppo.eval.episodes) == (10, (0.1, 0.2, 0.4, 0.6), 1e-4, 1)
+  assert (ppo.starts.buffer, ppo.starts.num_main, ppo.starts.num_sub, ppo.starts.start_after) == ("episodic", 100, 10, 10_000)
+  assert ppo.total_steps // ppo.eval.every == 100
+  for r in ppo.ratios:  # the slot ratios are exact
+    assert (r * ppo.ppo.num_envs) == round(r * ppo.ppo.num_envs)
+  ddpg = config.load(os.path.join(PAPER, "fig2_fetch_reach_ddpg_episodic.yaml"))
+  assert (ddpg.agent, ddpg.num_seeds, ddpg.eval.every, ddpg.eval.episodes, ddpg.ratios) == ("ddpg", 5, 2000, 1, ppo.ratios)
+  assert config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_baseline.yaml")).starts.buffer == "none"
+  thr = config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml"))
+  assert (thr.env, thr.num_seeds, thr.total_steps, thr.ppo.learning_rate, thr.ppo.entropy_coef) == ("thrower", 42, 2_500_000, 1e-3, 0.02)
+  assert (thr.starts.num_main, thr.starts.num_sub, thr.starts.start_after, thr.eval.episodes) == (50, 10, 1000, 8)
+  assert not thr.ppo.deterministic_eval
+  assert thr.ppo.num_envs * thr.ppo.unroll_length == thr.eval.every == 2000
+
+
+def test_seed_filter_keeps_runs_with_an_early_training_hit(tmp_path):
+  out = str(tmp_path)
+  hits = {(0.0, 0): [0, 0.1, 0, 0, 0, 0],      # hit in the chunk ending exactly at 50,000: kept
+          (0.0, 1): [0, 0, 0.5, 0.5, 0, 0],    # first hit at 75,000: dropped
+          (0.0, 2): [0.2, 0, 0, 0, 0, 0],      # kept
+          (0.4, 2): [0, 0, 0, 0, 0, 0]}        # the same seed at another ratio never hits: dropped
+  series = {k: [0.0] * 6 for k in hits}
+  _write(out, "x", series, key="eval_any_success", extra={k: {"train_success": v} for k, v in hits.items()},
+         step=25_000)
+  rows = reproduce.plots.load(os.path.join(out, "x", "metrics.jsonl"))
+  assert reproduce.hit_runs(rows, 50_000) == {(0.0, 0), (0.0, 2)}
+  assert {(r["ratio"], r["seed"]) for r in reproduce.keep_runs(rows, 50_000)} == {(0.0, 0), (0.0, 2)}
+  assert reproduce.hit_runs(rows, 75_000) == {(0.0, 0), (0.0, 1), (0.0, 2)}
+  assert len(reproduce.keep_runs(rows, None)) == len(rows)
+
+
+def test_fig2_table_and_png_from_hand_made_metrics(tmp_path):
+  out = str(tmp_path)
+  _write(out, "fig2_fetch_reach_ppo_baseline", {(0.0, 0): [0, 0, 1, 0, 1, 1], (0.0, 1): [0, 1, 1, 1, 1, 1]})
+  _write(out, "fig2_fetch_reach_ppo_episodic", {(0.1, 0): [0, 0, 0, 0, 0, 0], (0.1, 1): [0, 0, 0, 0, 0, 1],
+                                                 (0.6, 0): [1, 1, 1, 1, 1, 1], (0.6, 1): [0, 1, 1, 1, 1, 1],
+                                                 (0.6, 2): [0, 0, 0, 1, 1, 0]})
+  with open(os.path.join(out, "fig2_fetch_reach_ppo_baseline", "reproduce.json"), "w") as f:
+    json.dump({"wall_s": 12.3, "device": "cpu"}, f)
+  reproduce.main(["fig2", "--plot-only", "--out", out])
+  assert os.path.getsize(os.path.join(out, "fig2.png")) > 10_000
+  _, _, table = reproduce.draw(reproduce.FIGURES["fig2"], out)
+  by = {t["arm"]: t for t in table}
+  assert list(by) == ["PPO baseline", "PPO episodic 10%", "PPO episodic 60%"]
+  assert (by["PPO baseline"]["final"], by["PPO baseline"]["steps_to_target"], by["PPO baseline"]["full_share"]) == (1.0, 30_000, 0.5)
+  assert (by["PPO episodic 10%"]["final"], by["PPO episodic 10%"]["final_se"], by["PPO episodic 10%"]["steps_to_target"]) == (0.5, 0.5, None)
+  assert by["PPO episodic 60%"]["steps_to_target"] == 40_000
+  assert by["PPO episodic 60%"]["final"] == pytest.approx(2 / 3)
+  assert by["PPO episodic 60%"]["final_se"] == pytest.approx(1 / 3)
+  assert by["PPO episodic 60%"]["full_seeds"] == 2
+  md = open(os.path.join(out, "fig2.md")).read()
+  assert "| PPO baseline | 2 | 1.000 ± 0.000 | 30,000 | 50% (1/2) | 12 s | cpu |" in md
+  assert "| PPO episodic 10% | 2 | 0.500 ± 0.500 | never | 0% (0/2) | – | – |" in md
+  assert "| PPO episodic 60% | 3 | 0.667 ± 0.333 | 40,000 | 67% (2/3) | – | – |" in md
+  assert "No metrics yet for: fig2_fetch_reach_ddpg_baseline, fig2_fetch_reach_ddpg_episodic" in md
+
+
+def test_fig3_filters_seeds_before_the_statistics(tmp_path):
+  out = str(tmp_path)
+  evals = {(0.0, 0): [0, 0, 1, 1, 1, 1], (0.0, 1): [0, 0, 0, 0, 0, 0], (0.0, 2): [0, 1, 1, 1, 1, 1]}
+  hits = {(0.0, 0): [0, 0.1, 0, 0, 0, 0], (0.0, 1): [0, 0, 0.5, 0, 0, 0], (0.0, 2): [0.2, 0, 0, 0, 0, 0]}
+  _write(out, "fig3_thrower_ppo_baseline", evals, key="eval_any_success",
+         extra={k: {"train_success": v} for k, v in hits.items()}, step=25_000)
+  _write(out, "fig3_thrower_ppo_episodic", {(0.4, s): [0, 1, 1, 1, 1, 1] for s in range(4)}, key="eval_any_success",
+         extra={(0.4, s): {"train_success": [0.0, 0.0, 0, 0, 0, 0] if s == 3 else [0.5] * 6} for s in range(4)},
+         step=25_000)
+  png, md, table = reproduce.draw(reproduce.FIGURES["fig3"], out)
+  assert os.path.exists(png)
+  base, epi = table
+  assert (base["seeds"], base["seeds_run"], base["final"], base["steps_to_target"], base["full_seeds"]) == (2, 3, 1.0, 75_000, 1)
+  assert (epi["seeds"], epi["seeds_run"], epi["final"], epi["steps_to_target"], epi["full_share"]) == (3, 4, 1.0, 50_000, 1.0)
+  text = open(md).read()
+  assert "| PPO baseline | 2 / 3 | 1.000 ± 0.000 | 75,000 | 50% (1/2) |" in text
+  assert "| PPO episodic 40% | 3 / 4 | 1.000 ± 0.000 | 50,000 | 100% (3/3) |" in text
+
+
+@pytest.mark.slow
+def test_run_path_tiny_end_to_end(tmp_path):
+  """Both Thrower arms through runner.run at toy size, then a resumed call that has nothing left to do."""
+  out = str(tmp_path)
+  tiny = ["--set", "num_seeds=2", "--set", "total_steps=40", "--set", "eval.every=20", "--set", "eval.episodes=1",
+          "--set", "ppo.num_envs=5", "--set", "ppo.unroll_length=4", "--set", "ppo.num_minibatches=2",
+          "--set", "ppo.update_epochs=1", "--set", "starts.start_after=0", "--no-progress"]
+  reproduce.main(["fig3", "--out", out, "--max-chunks", "1"] + tiny)
+  rec = json.load(open(os.path.join(out, "fig3_thrower_ppo_episodic", "reproduce.json")))
+  assert (rec["chunks"], rec["num_chunks"], rec["calls"]) == (1, 2, 1)
+  reproduce.main(["fig3", "--out", out, "--resume"] + tiny)
+  rec = json.load(open(os.path.join(out, "fig3_thrower_ppo_episodic", "reproduce.json")))
+  assert (rec["chunks"], rec["calls"]) == (2, 2) and rec["wall_s"] > 0 and rec["device"]
+  rows = reproduce.plots.load(os.path.join(out, "fig3_thrower_ppo_baseline", "metrics.jsonl"))
+  assert sorted((r["chunk"], r["seed"]) for r in rows) == [(1, 0), (1, 1), (2, 0), (2, 1)]
+  assert all("train_success" in r and "eval_any_success" in r for r in rows)
+  assert os.path.exists(os.path.join(out, "fig3.png")) and os.path.exists(os.path.join(out, "fig3.md"))

@@ -191,10 +191,11 @@ def draw(fig: Figure, out: str, overrides: tuple = ()) -> tuple[str, str, list[d
                       "full_share": s["full_share"] if s else None, "full_seeds": s["full_seeds"] if s else 0,
                       "wall_s": record.get("wall_s"), "device": record.get("device")})
         if s:
-          lines.append((ratio, label, s["curve"]))
-    for i, (ratio, label, (x, m, se)) in enumerate(lines):
-      color = "black" if label == "baseline" else f"C{i}"
-      ax.plot(x, m, label=label, color=color)
+          shown = label if fig.hit_within is None else f"{label} ({s['seeds']}/{table[-1]['seeds_run']} seeds)"
+          lines.append((ratio, label, shown, s["curve"]))
+    for ratio, label, shown, (x, m, se) in lines:
+      color = "black" if label == "baseline" else f"C{round(ratio * 10) % 10}"  # one color per ratio in all panels
+      ax.plot(x, m, label=shown, color=color)
       ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
     ax.set_title(panel)
     ax.set_xlabel("training steps")

@@ -108,7 +108,9 @@ class Config:
   ratios: Optional[tuple] = _field(None, doc="optional sweep over starts.ratio, vmapped with the seeds")
   chunks_per_eval: int = _field(1, low=1)
   checkpoint_every: int = _field(1, low=0, doc="evaluations between checkpoints (0: never)")
-  num_devices: Optional[int] = _field(None, low=1)
+  num_devices: Optional[int] = _field(None, low=1, doc="devices to use (null: all visible)")
+  parallel: str = _field("runs", choices=("runs", "envs"),
+                         doc="shard the sweep's runs over devices, or each run's envs (data parallelism)")
   starts: Starts = dataclasses.field(default_factory=Starts)
   ppo: PPO = dataclasses.field(default_factory=PPO)
   ddpg: DDPG = dataclasses.field(default_factory=DDPG)

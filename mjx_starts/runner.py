@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 import os
 import time
 from typing import Optional
@@ -48,19 +49,61 @@ def sweep(cfg) -> tuple[jax.Array, jax.Array, list[dict]]:
 
 
 def build(cfg):
-  """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep of `cfg`."""
+  """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep of `cfg` and sharded over
+  `cfg.num_devices` devices (default: all visible; see `shardings`)."""
   keys, ratios, labels = sweep(cfg)
-  algo, init, chunk = _compiled(dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0))
+  algo, init, chunk = _compiled(dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0), len(labels))
   return algo, lambda: init(keys, ratios), chunk, labels
 
 
+def shardings(cfg, num_runs: int, abstract_state):
+  """Shardings of a sweep's training state over `cfg.num_devices` devices, by JAX's own partitioner.
+
+  `parallel: runs` splits the sweep axis (leading, [num_runs]) over the devices: each device trains
+  whole runs. `parallel: envs` is data parallelism within each run: every leaf of the restart state
+  (envs, their start pools and trajectories, [num_runs, num_envs, ...]) is split along its env axis,
+  everything else (parameters, optimizer, start and replay buffers) is replicated; the compiled
+  program is the same as on one device, so gradients are averaged over all envs as before, with the
+  partitioner inserting the collectives. Results equal the one-device run up to reduction order.
+  """
+  from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+  devices = jax.devices()
+  n = cfg.num_devices or len(devices)
+  if n > len(devices):
+    raise config_lib.ConfigError(f"num_devices: got {n}; allowed: 1..{len(devices)} (the visible devices)")
+  mesh = Mesh(np.array(devices[:n]), ("dev",))
+  if cfg.parallel == "runs":
+    if num_runs % n:
+      raise config_lib.ConfigError(
+          f"num_devices: got {n}, which does not divide the sweep of {num_runs} runs (num_seeds x ratios); "
+          f"allowed: a divisor of {num_runs}, or parallel: envs")
+    return jax.tree.map(lambda _: NamedSharding(mesh, P("dev")), abstract_state)
+  num_envs = getattr(cfg, cfg.agent).num_envs
+  if num_envs % n:
+    raise config_lib.ConfigError(f"num_devices: got {n}, which does not divide {cfg.agent}.num_envs = {num_envs}; "
+                                 f"allowed: a divisor of {num_envs}")
+
+  def env_axis(x):
+    ok = x.ndim >= 2 and x.shape[1] % n == 0
+    return NamedSharding(mesh, P(None, "dev") if ok else P())
+  replicated = NamedSharding(mesh, P())
+  return abstract_state.replace(**{
+      f: (jax.tree.map(env_axis, v) if f == "restarts" else jax.tree.map(lambda _: replicated, v))
+      for f, v in abstract_state.items()})
+
+
 @functools.lru_cache(maxsize=4)
-def _compiled(cfg):
+def _compiled(cfg, num_runs: int):
   """Cached per config up to run labels and seeds, so resumed runs and sweeps of other seeds in the
   same process reuse one compiled program."""
   env = envs.make(cfg.env)
   algo = agent_module(cfg).make(cfg, env)
-  return algo, jax.jit(jax.vmap(algo.init)), jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
+  keys = jnp.zeros((num_runs, 2), jnp.uint32)
+  abstract = jax.eval_shape(jax.vmap(algo.init), keys, jnp.zeros(num_runs))
+  shard = shardings(cfg, num_runs, abstract)
+  init = jax.jit(jax.vmap(algo.init), out_shardings=shard)
+  chunk = jax.jit(jax.vmap(algo.chunk), in_shardings=(shard,), out_shardings=(shard, None), donate_argnums=0)
+  return algo, init, chunk
 
 
 def _check_finite(metrics: dict, step: int):
@@ -84,8 +127,9 @@ def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[i
   start = 0
   metrics_path = os.path.join(folder, "metrics.jsonl")
   if resume and checkpoint.steps(ckpt_dir):
+    shardings = jax.tree.map(lambda x: x.sharding, state)
     state, start = checkpoint.restore(ckpt_dir, state)
-    state = jax.tree.map(jnp.asarray, state)
+    state = jax.tree.map(jax.device_put, state, shardings)
     _truncate_metrics(metrics_path, start)
   elif os.path.exists(metrics_path):
     os.remove(metrics_path)

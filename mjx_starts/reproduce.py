@@ -11,8 +11,10 @@ table to `<out>/<fig>.md`: final success per arm, steps until the mean reaches 9
 share of seeds that reach 100 %, wall-clock and card.
 
 Figure 3 keeps only seeds with a goal hit in their first 50,000 training steps (paper 5.1.2): a run
-is kept when a chunk ending at or before 50,000 steps has `train_success > 0` (the share of that
-chunk's finished training episodes that hit the goal), and the table says how many were kept.
+is kept when a chunk ending at or before 50,000 steps has `train_hits_original > 0` (goal hits of
+training episodes that began at an original start, so buffered restarts of an earlier hit do not
+count twice; metrics files without it fall back to `train_success`), and the table says how many
+were kept.
 
 `--max-chunks N` runs N more chunks per arm, `--resume` continues from the checkpoints (so a long
 sweep splits into calls), `--plot-only` draws from the metrics already in `<out>/`. The wall-clock
@@ -73,8 +75,10 @@ def load_config(name: str, overrides: tuple = ()):
 
 # --- the seed filter (paper 5.1.2) ------------------------------------------------------------------
 def hit_runs(rows: list[dict], within: int) -> set:
-  """(ratio, seed) of the runs with `train_success > 0` in a chunk ending at or before `within` steps."""
-  return {(r["ratio"], r["seed"]) for r in rows if r["steps"] <= within and r.get("train_success", 0.0) > 0}
+  """(ratio, seed) of the runs with a goal hit from an original start in a chunk ending at or before
+  `within` steps (`train_hits_original`, else `train_success` for older metrics files)."""
+  return {(r["ratio"], r["seed"]) for r in rows
+          if r["steps"] <= within and r.get("train_hits_original", r.get("train_success", 0.0)) > 0}
 
 
 def keep_runs(rows: list[dict], within: Optional[int]) -> list[dict]:

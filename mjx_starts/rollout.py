@@ -34,5 +34,8 @@ def episode_metrics(transitions) -> dict:
       "buffered_step_share": transitions["from_buffer"].mean(),
   }
   if "success" in transitions["metrics"]:
-    out["train_success"] = (transitions["metrics"]["success"] * done).sum() / n_done
+    success = transitions["metrics"]["success"] * done
+    out["train_success"] = success.sum() / n_done
+    # Successes of episodes from original starts only: the signal of the paper's Thrower seed filter.
+    out["train_hits_original"] = (success * (1.0 - transitions["from_buffer"])).sum()
   return out

@@ -125,3 +125,11 @@ def test_run_path_tiny_end_to_end(tmp_path):
   assert sorted((r["chunk"], r["seed"]) for r in rows) == [(1, 0), (1, 1), (2, 0), (2, 1)]
   assert all("train_success" in r and "eval_any_success" in r for r in rows)
   assert os.path.exists(os.path.join(out, "fig3.png")) and os.path.exists(os.path.join(out, "fig3.md"))
+
+
+def test_seed_filter_counts_only_hits_from_original_starts():
+  # Seed 0 hit only from buffered starts (train_success > 0 but no original-start hit): dropped.
+  rows = [{"ratio": 0.4, "seed": 0, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.0},
+          {"ratio": 0.4, "seed": 1, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.25},
+          {"ratio": 0.4, "seed": 2, "steps": 60_000, "train_success": 0.3, "train_hits_original": 1.0}]
+  assert reproduce.hit_runs(rows, within=50_000) == {(0.4, 1)}

@@ -61,13 +61,12 @@ def ours(n, steps, buffer: bool):
     jax.block_until_ready(m)
   wall = time.perf_counter() - t0
   done = int(m["steps"])
-  # Steps/s without evaluation: time `iterate` (compiled separately, warmed up first).
-  ts2 = init(jax.random.PRNGKey(1))
-  ts2, _ = iterate(ts2)
-  jax.block_until_ready(ts2)
+  # Steps/s without evaluation: time `iterate` (compiled separately, warmed up first) from the end state.
+  ts, _ = iterate(ts)
+  jax.block_until_ready(ts)
   t = time.perf_counter()
-  ts2, _ = iterate(ts2)
-  jax.block_until_ready(ts2)
+  ts, _ = iterate(ts)
+  jax.block_until_ready(ts)
   sps = iters * per_iter / (time.perf_counter() - t)
   return {"sps": sps, "wall": wall, "steps": done, "eval_return": float(m["eval_return"])}
 

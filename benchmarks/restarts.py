@@ -1,0 +1,75 @@
+"""Cost of reset-by-scatter: env steps/s of a plain vmapped `env.step` against `Restarter.step`
+(auto-reset from the start pools), without and with a full flat prioritized start buffer at ratio 0.1
+and horizon 10 (buffer slots restart every 10 steps).
+
+  python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200]
+"""
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+if "--xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
+  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
+
+import jax
+
+import envs
+from mjx_starts import buffers, restarts
+
+
+def _time(fn, carry, keys):
+  jax.block_until_ready(fn(carry, keys))
+  best = float("inf")
+  for _ in range(3):
+    t = time.perf_counter()
+    jax.block_until_ready(fn(carry, keys))
+    best = min(best, time.perf_counter() - t)
+  return best
+
+
+def main():
+  ap = argparse.ArgumentParser()
+  ap.add_argument("--env", default="fetch_reach")
+  ap.add_argument("--envs", type=int, default=64)
+  ap.add_argument("--steps", type=int, default=200)
+  args = ap.parse_args()
+  env, n = envs.make(args.env), args.envs
+  keys = jax.random.split(jax.random.PRNGKey(1), args.steps)
+
+  def actions(k):
+    return jax.random.uniform(k, (n, env.action_size), minval=-1, maxval=1)
+
+  @jax.jit
+  def plain(state, keys):
+    return jax.lax.scan(lambda s, k: (jax.vmap(env.step)(s, actions(k)), None), state, keys)[0]
+  t_plain = _time(plain, jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n)), keys)
+
+  rows = [("plain vmapped env.step (no resets)", t_plain)]
+  for name, buf in (("restarts, no buffer", None), ("restarts + flat prioritized buffer, ratio 0.1", "flat")):
+    cfg = restarts.Config(buffer=buf or "none", buffer_horizon=10, min_fill=1)
+    flat = buffers.flat(4096, prioritized=True) if buf else None
+    r = restarts.Restarter(env, cfg, n, flat)
+    bstate = None
+    if buf:  # filled once up front: training adds once per rollout, not per step
+      fill = jax.jit(jax.vmap(lambda k: r.example_item(k)))(jax.random.split(jax.random.PRNGKey(2), 4096))
+      bstate = jax.jit(flat.add)(flat.init(r.example_item()), fill)
+    rs = jax.jit(r.init)(jax.random.PRNGKey(0), bstate)
+
+    @jax.jit
+    def run(carry, keys):
+      def body(c, k):
+        rs, b = c
+        rs, _, b = r.step(rs, actions(k), b, 0.1, 10**9)
+        return (rs, b), None
+      return jax.lax.scan(body, carry, keys)[0]
+    rows.append((name, _time(run, (rs, bstate), keys)))
+
+  print(f"{args.env}, {n} envs, {args.steps} steps, {jax.devices()[0].device_kind}")
+  for name, t in rows:
+    print(f"  {name:48s} {n * args.steps / t:>10,.0f} env steps/s   x{t_plain / t:.2f} of plain")
+
+
+if __name__ == "__main__":
+  main()

@@ -18,9 +18,14 @@ def main(argv=None):
   parser.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
   parser.add_argument("--max-chunks", type=int, default=None, help="stop after this many evaluations")
   parser.add_argument("--no-progress", action="store_true")
+  parser.add_argument("--distributed", action="store_true",
+                      help="several hosts: call jax.distributed.initialize() (cluster auto-detection) first")
   parser.add_argument("overrides", nargs="*", help="key=value, e.g. starts.ratio=0.2 ppo.num_envs=64")
   args = parser.parse_args(argv)
 
+  if args.distributed:
+    import jax
+    jax.distributed.initialize()
   from mjx_starts import config, runner
   try:
     cfg = config.load(args.config, tuple(args.overrides))

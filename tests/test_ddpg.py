@@ -156,3 +156,22 @@ def test_vmapped_seeds_equal_single_runs():
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
       else:
         np.testing.assert_array_equal(a, b)
+
+
+def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
+  """2 chunks, stop, resume 2 chunks == 4 chunks straight: replay, noise scale, start buffer, RNG."""
+  import json
+  from mjx_starts import runner
+  base = ("env=point_mass", "agent=ddpg", "total_steps=800", "eval.every=200", "eval.episodes=2",
+          "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=2", "ddpg.hidden=[8,8,8]",
+          "ddpg.batch_size=16", "ddpg.warmup_steps=40", "ddpg.replay_capacity=512", "ddpg.adapt_every=2",
+          "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=4", "starts.capacity=64",
+          "starts.prioritized=true")
+  resumed = config.load(None, base + ("name=resumed",))
+  runner.run(resumed, str(tmp_path), max_chunks=2, progress=False)
+  runner.run(resumed, str(tmp_path), resume=True, max_chunks=2, progress=False)
+  runner.run(config.load(None, base + ("name=straight",)), str(tmp_path), progress=False)
+  rows = {n: [json.loads(l) for l in open(tmp_path / n / "metrics.jsonl")] for n in ("resumed", "straight")}
+  assert [r["chunk"] for r in rows["resumed"]] == [1, 2, 3, 4]
+  assert rows["resumed"] == rows["straight"]
+  assert rows["straight"][-1]["noise_scale"] != rows["straight"][0]["noise_scale"]

@@ -65,19 +65,46 @@ def jit_donating(fn):
 
 
 class Stateful:
-    """Holds a donated state across calls: ``call(*extra)`` runs ``state = fn(state, *extra)``."""
+    """Holds a donated state across timed calls."""
 
     def __init__(self, state):
         self.state = state
+
+
+def time_ops(init, add, sample, update, fused, fill_calls, repeats, key):
+    """Median times of one buffer's ops; `add(state)`, `update(state, idx)` and `fused(state, key)`
+    return (state, ...) with the batch bound, `sample(state, key)` returns (items, idx)."""
+    holder = Stateful(init(EXAMPLE))
+    for i in range(fill_calls):  # fill the buffer once
+        holder.state = add(holder.state, i)
+    res = {"init": timeit(init, lambda: (EXAMPLE,), repeats)}
+
+    def step_add():
+        holder.state = add(holder.state, 0)
+        return holder.state
+
+    def step_update():
+        holder.state = update(holder.state, idx)
+        return holder.state
+
+    def step_fused(k):
+        holder.state, out = fused(holder.state, k)
+        return out
+
+    res["add"] = timeit(step_add, lambda: (), repeats)
+    keys = iter(jax.random.split(key, 10 * repeats + 10))
+    res["sample"] = timeit(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
+    idx = sample(holder.state, next(keys))[1]
+    res["update"] = timeit(step_update, lambda: (), repeats)
+    res["fused"] = timeit(step_fused, lambda: (next(keys),), repeats)
+    return res
 
 
 def bench_ours(cap, b, repeats, key):
     buf = buffers.flat(cap, prioritized=True, alpha=ALPHA, eps=EPS)
     items = batch_items(key, b)
     td = jax.random.normal(key, (b,))
-    init = jax.jit(buf.init)
     add = jax.jit(buf.add, donate_argnums=0)
-    sample = jax.jit(lambda s, k: buf.sample(s, k, b)[:2])
     update = jax.jit(buf.update_priorities, donate_argnums=0)
 
     @jit_donating
@@ -86,30 +113,9 @@ def bench_ours(cap, b, repeats, key):
         out, idx, probs = buf.sample(s, k, b)
         return buf.update_priorities(s, idx, d * probs), out
 
-    holder = Stateful(init(EXAMPLE))
-    for i in range(max(1, cap // b)):  # fill the buffer once
-        holder.state = add(holder.state, items, td + i)
-    res = {"init": timeit(init, lambda: (EXAMPLE,), repeats)}
-
-    def step_add():
-        holder.state = add(holder.state, items, td)
-        return holder.state
-
-    def step_update():
-        holder.state = update(holder.state, idx, td)
-        return holder.state
-
-    def step_fused(k):
-        holder.state, out = fused(holder.state, k, items, td)
-        return out
-
-    res["add"] = timeit(step_add, lambda: (), repeats)
-    keys = iter(jax.random.split(key, 10 * repeats + 10))
-    res["sample"] = timeit(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
-    idx = sample(holder.state, next(keys))[1]
-    res["update"] = timeit(step_update, lambda: (), repeats)
-    res["fused"] = timeit(step_fused, lambda: (next(keys),), repeats)
-    return res
+    return time_ops(jax.jit(buf.init), lambda s, i: add(s, items, td + i),
+                    jax.jit(lambda s, k: buf.sample(s, k, b)[:2]), lambda s, idx: update(s, idx, td),
+                    lambda s, k: fused(s, k, items, td), max(1, cap // b), repeats, key)
 
 
 def bench_flashbax(cap, b, repeats, key):
@@ -118,9 +124,7 @@ def bench_flashbax(cap, b, repeats, key):
         priority_exponent=ALPHA, device="cpu")
     items = batch_items(key, b)
     pri = jnp.abs(jax.random.normal(key, (b,))) + EPS
-    init = jax.jit(buf.init)
     add = jax.jit(buf.add, donate_argnums=0)
-    sample = jax.jit(lambda s, k: (lambda o: (o.experience, o.indices))(buf.sample(s, k)))
     update = jax.jit(buf.set_priorities, donate_argnums=0)
 
     @jit_donating
@@ -129,30 +133,10 @@ def bench_flashbax(cap, b, repeats, key):
         out = buf.sample(s, k)
         return buf.set_priorities(s, out.indices, p * out.probabilities + EPS), out.experience
 
-    holder = Stateful(init(EXAMPLE))
-    for _ in range(max(1, cap // b)):
-        holder.state = add(holder.state, items)
-    res = {"init": timeit(init, lambda: (EXAMPLE,), repeats)}
-
-    def step_add():
-        holder.state = add(holder.state, items)
-        return holder.state
-
-    def step_update():
-        holder.state = update(holder.state, idx, pri)
-        return holder.state
-
-    def step_fused(k):
-        holder.state, out = fused(holder.state, k, items, pri)
-        return out
-
-    res["add"] = timeit(step_add, lambda: (), repeats)
-    keys = iter(jax.random.split(key, 10 * repeats + 10))
-    res["sample"] = timeit(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
-    idx = sample(holder.state, next(keys))[1]
-    res["update"] = timeit(step_update, lambda: (), repeats)
-    res["fused"] = timeit(step_fused, lambda: (next(keys),), repeats)
-    return res
+    return time_ops(jax.jit(buf.init), lambda s, i: add(s, items),
+                    jax.jit(lambda s, k: (lambda o: (o.experience, o.indices))(buf.sample(s, k))),
+                    lambda s, idx: update(s, idx, pri), lambda s, k: fused(s, k, items, pri),
+                    max(1, cap // b), repeats, key)
 
 
 def bench_tree_set(cap, b, repeats, key):

@@ -8,7 +8,6 @@ extra leading axes. Every function is fixed-shape and safe under ``jax.jit`` and
 """
 from __future__ import annotations
 
-import functools
 from typing import Any, Callable, NamedTuple, Optional
 
 import chex

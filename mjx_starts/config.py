@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from typing import Any, Optional
+from typing import Optional
 
 import yaml
 
@@ -124,9 +124,8 @@ class Config:
       for r in self.ratios:
         if not isinstance(r, (int, float)) or not 0.0 <= r <= 1.0:
           raise ConfigError(f"ratios: got {self.ratios!r}; allowed: a list of numbers in [0, 1]")
-    if self.starts.buffer == "none" and (self.starts.ratio > 0 or self.ratios):
-      if any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
-        raise ConfigError("starts.ratio: a ratio > 0 needs starts.buffer 'flat' or 'episodic'")
+    if self.starts.buffer == "none" and any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
+      raise ConfigError("starts.ratio: a ratio > 0 needs starts.buffer 'flat' or 'episodic'")
 
 
 # ------------------------------------------------------------------------------------------------

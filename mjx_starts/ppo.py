@@ -14,7 +14,6 @@ sweep can vmap over ratios.
 """
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, NamedTuple
 
 import chex

@@ -6,7 +6,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import envs
 from mjx_starts import checkpoint, config, ppo, runner
 
 TINY = ("env=point_mass", "total_steps=8192", "eval.every=2048", "eval.episodes=4",

@@ -3,12 +3,11 @@
 Without arguments it runs the small default (PPO on PointMass, a few minutes on 2 CPU cores).
 """
 import argparse
-import os
 import sys
 
-if "cuda" not in os.environ.get("JAX_PLATFORMS", "") and "--xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
-  # MJX kinematics on XLA:CPU is ~10x slower per body-tree level with fusion emitters on (README).
-  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
+from mjx_starts import runtime
+
+runtime.configure()  # XLA:CPU flags before JAX starts (see mjx_starts/runtime.py)
 
 
 def main(argv=None):

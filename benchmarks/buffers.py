@@ -19,7 +19,9 @@ import platform
 import statistics
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+from mjx_starts import runtime  # noqa: E402
+
+runtime.configure()
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

@@ -19,8 +19,9 @@ import os
 import sys
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from mjx_starts import runtime  # noqa: E402
+
+runtime.configure()
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

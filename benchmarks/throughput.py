@@ -14,7 +14,9 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from mjx_starts import runtime
+
+runtime.configure()
 
 import jax
 import jax.numpy as jnp

@@ -17,7 +17,9 @@ if not os.environ.get("MUJOCO_GL"):
   os.environ["MUJOCO_GL"] = "egl"
   os.environ.setdefault("EGL_PLATFORM", "surfaceless")
   os.environ.setdefault("LIBGL_ALWAYS_SOFTWARE", "1")
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+from mjx_starts import runtime  # noqa: E402
+
+runtime.configure()
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

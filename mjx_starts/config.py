@@ -109,6 +109,9 @@ class Config:
   chunks_per_eval: int = _field(1, low=1)
   checkpoint_every: int = _field(1, low=0, doc="evaluations between checkpoints (0: never)")
   num_devices: Optional[int] = _field(None, low=1, doc="devices to use (null: all visible)")
+  chunk_timeout: Optional[float] = _field(
+      None, low=1.0, doc="seconds a compiled chunk may take before the run stops with a report "
+      "(null: 15 min for the first chunk, then max(15 min, 20 x the first chunk's time))")
   parallel: str = _field("runs", choices=("runs", "envs"),
                          doc="shard the sweep's runs over devices, or each run's envs (data parallelism)")
   starts: Starts = dataclasses.field(default_factory=Starts)

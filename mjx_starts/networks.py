@@ -1,10 +1,39 @@
 """Flax networks of the agents: MLPs, PPO's Gaussian policy and value net, DDPG's actor and critic."""
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
+
+
+def orthogonal(scale: float = 1.0):
+  """Orthogonal kernel initialiser (as OpenAI Baselines' PPO uses), computed without LAPACK.
+
+  Draws a Gaussian matrix and orthonormalises its columns by Gram-Schmidt, run twice for float32
+  accuracy, inside a `fori_loop`: the same distribution as a QR with the signs of R's diagonal made
+  positive (flax's `orthogonal`), but no QR custom call, whose batched form under `vmap` deadlocked
+  XLA:CPU with jaxlib 0.10 (see mjx_starts/runtime.py).
+  """
+  def init(key, shape, dtype=jnp.float32):
+    rows, cols = math.prod(shape[:-1]), shape[-1]
+    n, m = max(rows, cols), min(rows, cols)
+    q = _orthonormal_columns(jax.random.normal(key, (n, m), jnp.float32))
+    q = q if rows >= cols else q.T
+    return (scale * q).reshape(shape).astype(dtype)
+  return init
+
+
+def _orthonormal_columns(a):
+  """Columns of `a` [n, m] (n >= m) made orthonormal, in order (Gram-Schmidt, two passes)."""
+  def column(j, q):
+    v = a[:, j]
+    for _ in range(2):
+      v = v - q @ (q.T @ v)   # columns >= j of q are still zero
+    return q.at[:, j].set(v / jnp.linalg.norm(v))
+  return jax.lax.fori_loop(0, a.shape[1], column, jnp.zeros_like(a))
 
 
 class MLP(nn.Module):
@@ -20,11 +49,11 @@ class MLP(nn.Module):
   def __call__(self, x):
     act = getattr(nn, self.activation)
     for h in self.hidden:
-      x = nn.Dense(h, kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)))(x)
+      x = nn.Dense(h, kernel_init=orthogonal(math.sqrt(2.0)))(x)
       if self.layer_norm:
         x = nn.LayerNorm()(x)
       x = act(x)
-    return nn.Dense(self.out, kernel_init=nn.initializers.orthogonal(self.out_scale))(x)
+    return nn.Dense(self.out, kernel_init=orthogonal(self.out_scale))(x)
 
 
 class GaussianPolicy(nn.Module):

@@ -31,9 +31,9 @@ import sys
 import time
 from typing import Optional
 
-if "cuda" not in os.environ.get("JAX_PLATFORMS", "") and "--xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
-  # MJX on XLA:CPU is much slower with fusion emitters on (README, "CPU speed"); same rule as train.py.
-  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
+from mjx_starts import runtime
+
+runtime.configure()  # XLA:CPU flags before JAX starts (see mjx_starts/runtime.py)
 
 import numpy as np
 

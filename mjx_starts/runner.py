@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 import envs
-from mjx_starts import checkpoint, config as config_lib
+from mjx_starts import checkpoint, config as config_lib, watchdog
 
 
 class NonFiniteError(RuntimeError):
@@ -51,7 +51,7 @@ def build(cfg):
   """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep of `cfg` and sharded over
   `cfg.num_devices` devices (default: all visible; see `shardings`)."""
   keys, ratios, labels = sweep(cfg)
-  algo, init, chunk = _compiled(dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0), len(labels))
+  algo, init, chunk = _compiled(dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0, chunk_timeout=None), len(labels))
   return algo, lambda: init(keys, ratios), chunk, labels
 
 
@@ -113,8 +113,12 @@ def _check_finite(metrics: dict, step: int):
 
 
 def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None,
-        progress: bool = True) -> str:
-  """Train `cfg` to its end (or `max_chunks` more chunks); returns (run folder, wall seconds)."""
+        progress: bool = True) -> tuple[str, float]:
+  """Train `cfg` to its end (or `max_chunks` more chunks); returns (run folder, wall seconds).
+
+  Each chunk runs under `watchdog.guard`: one that does not return within `cfg.chunk_timeout`
+  (default: see `watchdog.limit`) ends the process with a report and exit code `watchdog.EXIT_CODE`.
+  """
   folder = os.path.join(out_dir, cfg.name)
   ckpt_dir = os.path.join(folder, "checkpoints")
   os.makedirs(folder, exist_ok=True)
@@ -137,10 +141,18 @@ def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[i
   writer = _tensorboard(folder)
   bar = _progress(progress, total=algo.num_chunks, initial=start, desc=cfg.name)
   t0 = time.time()
+  first_chunk_s = None
   try:
     for c in range(start, end):
-      state, m = chunk(state)
-      m = jax.device_get(m)
+      what = (f"chunk {c + 1} of {algo.num_chunks} of run {cfg.name!r} ({len(labels)} runs vmapped, "
+              f"{cfg.env}, {cfg.agent})")
+      last = checkpoint.steps(ckpt_dir)
+      kept = f"last good checkpoint: {os.path.join(ckpt_dir, str(last[-1]))}" if last else "no checkpoint yet"
+      t_chunk = time.time()
+      with watchdog.guard(watchdog.limit(first_chunk_s, cfg.chunk_timeout), what, lambda: kept):
+        state, m = chunk(state)
+        m = jax.device_get(m)
+      first_chunk_s = first_chunk_s if first_chunk_s is not None else time.time() - t_chunk
       step = int(np.max(m["steps"]))
       _check_finite(m, step)
       with open(metrics_path, "a") as f:

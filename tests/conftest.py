@@ -1,5 +1,8 @@
-"""Test setup: XLA:CPU flags must be set before JAX starts (see README, "CPU speed")."""
+"""Test setup: the project's XLA:CPU flags (mjx_starts/runtime.py) before JAX starts; CPU only."""
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+from mjx_starts import runtime  # noqa: E402
+
+runtime.configure()

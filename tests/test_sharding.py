@@ -12,6 +12,8 @@ import textwrap
 
 import numpy as np
 
+from mjx_starts import runtime
+
 SCRIPT = textwrap.dedent("""
     import json, sys
     import jax
@@ -51,7 +53,7 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_sharded_sweeps_and_data_parallel_envs_equal_one_device_runs():
-  env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4 --xla_cpu_use_fusion_emitters=false",
+  env = dict(os.environ, XLA_FLAGS=runtime.xla_flags(extra={"xla_force_host_platform_device_count": "4"}),
              JAX_PLATFORMS="cpu")
   proc = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=1200)
   assert proc.returncode == 0, proc.stderr[-3000:]

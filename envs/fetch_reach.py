@@ -24,7 +24,7 @@ positions (2), finger velocities (2), goal (3).
 ``mjx.Data``). ``state.metrics``: ``success`` (1.0 when the gripper is within 0.05 of the goal after
 this step; episode success = its value at the last step), ``distance``.
 
-Measured over 4096 episodes (``python benchmarks/envs.py --rates``): a uniform-random policy
+Measured over 4096 episodes (``python benchmarks/env_speed.py --rates``): a uniform-random policy
 succeeds (within 0.05 at the last step) in 0.51 % of episodes (21/4096), the zero policy in 0 %.
 Speed: see ``benchmarks/README.md``, "Environments".
 """

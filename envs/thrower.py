@@ -38,7 +38,7 @@ Action ``[7]`` (torques, scaled by the motor gears). Observation ``[26]`` (float
 (7), joint velocities (7), cup position (3), ball position (3), ball velocity (3), goal xy (2), held
 flag (1). ``state.metrics``: ``success`` (1.0 on the step of a goal hit), ``table_hit``, ``held``.
 
-Hit rates over 4096 episodes (``python benchmarks/envs.py --rates``): uniform-random actions hit
+Hit rates over 4096 episodes (``python benchmarks/env_speed.py --rates``): uniform-random actions hit
 the goal in 0.24 % of episodes (10/4096; another 2048-episode draw: 5, 0.24 %), zero actions in 0 %
 (the arm sags under gravity, the cup tips past 90° after ~17 steps and the ball drops beside the
 arm). A random policy's jerky torques shake the ball out of the cup after ~4 steps on average, so

@@ -5,10 +5,10 @@ MuJoCo (C, one CPU core, ``mj_step`` × the env's substeps with random ``ctrl``)
 Native numbers are physics only (the env's own logic is not replicated), stepped from a Python loop
 (``mujoco.rollout`` measured slower here for these small models because it records every state).
 
-    python benchmarks/envs.py                          # 1 and 64 envs (the CPU default)
-    python benchmarks/envs.py --num-envs 1,64,4096     # the GPU table
-    python benchmarks/envs.py --envs thrower --steps 200
-    python benchmarks/envs.py --rates                  # random/zero-policy success rates, no timing
+    python benchmarks/env_speed.py                          # 1 and 64 envs (the CPU default)
+    python benchmarks/env_speed.py --num-envs 1,64,4096     # the GPU table
+    python benchmarks/env_speed.py --envs thrower --steps 200
+    python benchmarks/env_speed.py --rates                  # random/zero-policy success rates, no timing
 
 Time per call is the best of ``--repeats`` runs of ``--steps`` steps after one compile run.
 """

@@ -26,11 +26,27 @@ def _stack_like(example: PyTree, shape: tuple) -> PyTree:
     return jax.tree.map(lambda x: jnp.zeros(shape + jnp.shape(x), jnp.asarray(x).dtype), example)
 
 
-def _batch_size(items: PyTree) -> int:
-    sizes = {jnp.shape(x)[0] for x in jax.tree.leaves(items)}
-    if len(sizes) != 1:
-        raise ValueError(f"items must share one leading batch axis, got sizes {sorted(sizes)}")
-    return sizes.pop()
+def _check_like(where: str, name: str, given: PyTree, stored: PyTree, skip: int, lead: tuple) -> None:
+    """Raise ``ValueError`` unless ``given`` has the structure of ``stored`` and each leaf the shape
+    ``lead`` + the stored leaf's shape past its first ``skip`` (storage) axes. Runs at trace time."""
+    given_paths, given_def = jax.tree_util.tree_flatten_with_path(given)
+    stored_paths, stored_def = jax.tree_util.tree_flatten_with_path(stored)
+    if given_def != stored_def:
+        raise ValueError(f"{where}: {name} has the structure {given_def}; expected {stored_def} "
+                         "(that of the example item given to init)")
+    for (path, x), (_, ref) in zip(given_paths, stored_paths):
+        expected = tuple(lead) + tuple(jnp.shape(ref)[skip:])
+        if tuple(jnp.shape(x)) != expected:
+            raise ValueError(f"{where}: {name}{jax.tree_util.keystr(path)} has shape {tuple(jnp.shape(x))}; "
+                             f"expected {expected}")
+
+
+def _leading(where: str, name: str, tree: PyTree) -> int:
+    """The leading (batch) size of the first leaf of ``tree``; a ``ValueError`` if it has none."""
+    leaves = jax.tree.leaves(tree)
+    if not leaves or jnp.ndim(leaves[0]) < 1:
+        raise ValueError(f"{where}: {name} needs a leading batch axis")
+    return int(jnp.shape(leaves[0])[0])
 
 
 # --------------------------------------------------------------------------------------------
@@ -43,7 +59,8 @@ class FlatState:
     """State of a flat buffer of ``capacity`` slots.
 
     items: the item pytree with leaves [capacity, ...]. pos: int32, the next slot to write (the
-    oldest once full). count: int32, filled slots (saturates at capacity). max_priority: float32,
+    oldest once full). count: int32, filled slots (saturates at capacity). writes: int32, items
+    added so far (wraps around at 2**31; only differences are used). max_priority: float32,
     the largest stored priority seen (1.0 initially). tree: a ``sum_tree.SumTree`` over the
     stored priorities (prioritized buffers), else None.
     """
@@ -51,6 +68,7 @@ class FlatState:
     items: PyTree
     pos: jax.Array
     count: jax.Array
+    writes: jax.Array
     max_priority: jax.Array
     tree: Optional[sum_tree.SumTree]
 
@@ -61,10 +79,11 @@ class FlatBuffer(NamedTuple):
     init: Callable[[PyTree], FlatState]
     add: Callable[..., FlatState]
     sample: Callable[[FlatState, jax.Array, int], tuple]
-    update_priorities: Callable[[FlatState, jax.Array, jax.Array], FlatState]
+    update_priorities: Callable[..., FlatState]
     size: Callable[[FlatState], jax.Array]
     can_sample: Callable[[FlatState], jax.Array]
     priority: Callable[[jax.Array], jax.Array]
+    current: Callable[[FlatState, jax.Array, jax.Array], jax.Array]
 
 
 def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
@@ -73,12 +92,13 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
 
     Sampling is uniform over filled slots, or (``prioritized``) proportional to the stored
     priority ``p = (|delta| + eps) ** alpha`` of Schaul et al.'s proportional scheme (paper 4.3.1;
-    alpha 0.4, eps 1e-6 as SPEC §2; no importance weights, since biased starts do not bias the
+    alpha 0.4, eps 1e-6 as the paper's Figure 4; no importance weights, since biased starts do not bias the
     MDP's transitions).
 
     - ``init(example_item) -> state``: ``example_item`` has no batch axis.
     - ``add(state, items, priorities=None) -> state``: ``items`` leaves [B, ...] overwrite the
-      oldest slots in batch order. ``priorities`` are raw TD errors ``delta`` [B] (stored as
+      oldest slots in batch order. Items must have the example item's structure and, after B, its
+      leaf shapes (a ``ValueError`` at trace time names the field and both shapes). ``priorities`` are raw TD errors ``delta`` [B] (stored as
       ``p``); None stores the maximum priority seen so far (1.0 in a fresh buffer). B may exceed
       ``capacity``: then only the last ``capacity`` items survive, exactly as if added one by one.
       A uniform buffer ignores ``priorities``.
@@ -88,12 +108,17 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
       are stratified (one per equal stratum of the total mass) and then randomly permuted, so
       order carries no information. Never returns an empty slot once ``can_sample``; before that
       the output is meaningless (check ``can_sample``).
-    - ``update_priorities(state, idx, td_errors) -> state``: ``idx`` [K], ``td_errors`` [K];
-      duplicates: the last occurrence wins (and only the winner counts towards the maximum
-      priority); indices of empty slots are ignored. A stale index (its slot overwritten since it
-      was sampled) updates the new occupant, as in PER. A no-op for a uniform buffer.
+    - ``update_priorities(state, idx, td_errors, sampled_at=None) -> state``: ``idx`` [K],
+      ``td_errors`` [K]; duplicates: the last occurrence wins (and only the winner counts towards
+      the maximum priority); indices of empty slots and negative indices are ignored. With
+      ``sampled_at`` [K] (``state.writes`` when each index was sampled), an index whose slot has
+      been overwritten since is ignored; without it, a stale index updates the new occupant, as
+      in PER, where priorities are written back right after sampling. A no-op for a uniform buffer.
     - ``size(state)``: filled slots; ``can_sample(state)``: ``size > 0``.
     - ``priority(delta)``: ``(|delta| + eps) ** alpha``, the stored value.
+    - ``current(state, idx, sampled_at) -> bool [K]``: whether slot ``idx`` still holds the item it
+      held when the buffer had ``sampled_at`` writes (exact while fewer than 2**31 items were
+      added in between).
     """
     capacity = int(capacity)
     if capacity < 1:
@@ -111,12 +136,16 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
             items=_stack_like(example_item, (capacity,)),
             pos=jnp.zeros((), jnp.int32),
             count=jnp.zeros((), jnp.int32),
+            writes=jnp.zeros((), jnp.int32),
             max_priority=jnp.ones((), jnp.float32),
             tree=sum_tree.init(capacity) if prioritized else None,
         )
 
     def add(state, items, priorities=None):
-        b = _batch_size(items)
+        b = _leading("flat.add", "items", items)
+        _check_like("flat.add", "items", items, state.items, 1, (b,))
+        if priorities is not None and tuple(jnp.shape(priorities)) != (b,):
+            raise ValueError(f"flat.add: priorities has shape {tuple(jnp.shape(priorities))}; expected ({b},)")
         skip = max(b - capacity, 0)  # static: items overwritten within this very batch
         if skip:
             items = jax.tree.map(lambda x: x[skip:], items)
@@ -131,6 +160,7 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
             items=new_items,
             pos=(state.pos + b) % capacity,
             count=jnp.minimum(state.count + b, capacity),
+            writes=state.writes + jnp.int32(b),
         )
         if not prioritized:
             return state
@@ -155,15 +185,30 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
         items = jax.tree.map(lambda buf: buf[idx], state.items)
         return items, idx, probs
 
-    def update_priorities(state, idx, td_errors):
+    def update_priorities(state, idx, td_errors, sampled_at=None):
+        shape = tuple(jnp.shape(idx))
+        for name, x in (("td_errors", td_errors), ("sampled_at", sampled_at)):
+            if x is not None and tuple(jnp.shape(x)) != shape:
+                raise ValueError(f"flat.update_priorities: {name} has shape {tuple(jnp.shape(x))}; "
+                                 f"expected {shape} (that of idx)")
         if not prioritized:
             return state
         idx = jnp.asarray(idx, jnp.int32).reshape(-1)
-        idx = jnp.where((idx >= 0) & (idx < state.count), idx, -1)
+        keep = (idx >= 0) & (idx < state.count)
+        if sampled_at is not None:
+            keep &= current(state, idx, jnp.reshape(sampled_at, idx.shape))
+        idx = jnp.where(keep, idx, -1)
         tree = sum_tree.set(state.tree, idx, priority(jnp.reshape(td_errors, idx.shape)))
         # What was stored: a duplicate overwritten within the call was never a priority.
         seen = jnp.max(jnp.where(idx >= 0, sum_tree.get(tree, idx), 0.0), initial=0.0)
         return state.replace(tree=tree, max_priority=jnp.maximum(state.max_priority, seen))
+
+    def current(state, idx, sampled_at):
+        idx = jnp.asarray(idx, jnp.int32)
+        since = state.writes - jnp.asarray(sampled_at, jnp.int32)  # wrapping int32: exact below 2**31
+        pos_then = (state.pos - since % capacity) % capacity
+        # The j-th write after sampling (0-based) went to slot (pos_then + j) mod capacity.
+        return (since >= 0) & (since <= (idx - pos_then) % capacity)
 
     def size(state):
         return state.count
@@ -172,7 +217,7 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
         return state.count > 0
 
     return FlatBuffer(init=init, add=add, sample=sample, update_priorities=update_priorities,
-                      size=size, can_sample=can_sample, priority=priority)
+                      size=size, can_sample=can_sample, priority=priority, current=current)
 
 
 # --------------------------------------------------------------------------------------------
@@ -237,12 +282,13 @@ def _draw(key: jax.Array, probs: jax.Array) -> jax.Array:
 
 def episodic(num_main: int, num_sub: int, max_len: int, eps: float = 1e-8,
              admission: str = "beats_lowest", max_adds: Optional[int] = None) -> EpisodicBuffer:
-    """A hierarchical, return-selected buffer of whole trajectories (paper 4.3.2, SPEC §2).
+    """A hierarchical, return-selected buffer of whole trajectories (paper 4.3.2).
 
     ``num_main`` classes, each one main trajectory (run from an original start) plus up to
     ``num_sub`` sub trajectories branched from states of that class; ``max_len`` = the time limit T.
 
-    ``add_trajectories(state, trajs)``: ``trajs`` is a dict batched on a leading axis B:
+    ``add_trajectories(state, trajs)``: ``trajs`` is a dict batched on a leading axis B (shapes are
+      checked at trace time: a ``ValueError`` names the field, the expected and the given shape):
       states [B, T, ...] the finished episode's own states from its first one; rewards [B, T];
       length [B] int32; valid [B] bool (others are ignored); class_id [B] int32 (-1: a main
       trajectory from an original start, else the class its start was sampled from); traj_id [B]
@@ -367,8 +413,27 @@ def episodic(num_main: int, num_sub: int, max_len: int, eps: float = 1e-8,
         )
         return st, None
 
-    def add_trajectories(st, trajs):
+    def check(st, trajs):
+        """Trace-time shape checks of ``trajs`` against the stored states; returns B."""
+        where = "episodic.add_trajectories"
+        fields = ("states", "rewards", "length", "valid", "class_id", "traj_id", "t0", "version")
+        missing = [f for f in fields if f not in trajs]
+        if missing:
+            raise ValueError(f"{where}: trajs lacks {', '.join(missing)}; expected the fields {', '.join(fields)}")
+        if jnp.ndim(trajs["valid"]) != 1:
+            raise ValueError(f"{where}: trajs['valid'] has shape {tuple(jnp.shape(trajs['valid']))}; expected (B,)")
         b = int(jnp.shape(trajs["valid"])[0])
+        for f in ("length", "class_id", "traj_id", "t0", "version"):
+            if tuple(jnp.shape(trajs[f])) != (b,):
+                raise ValueError(f"{where}: trajs['{f}'] has shape {tuple(jnp.shape(trajs[f]))}; expected ({b},)")
+        if tuple(jnp.shape(trajs["rewards"])) != (b, T):
+            raise ValueError(f"{where}: trajs['rewards'] has shape {tuple(jnp.shape(trajs['rewards']))}; "
+                             f"expected ({b}, {T}) (B, max_len)")
+        _check_like(where, "trajs['states']", trajs["states"], st.states, 3, (b, T))
+        return b
+
+    def add_trajectories(st, trajs):
+        b = check(st, trajs)
         k = b if max_adds is None else min(int(max_adds), b)
         valid = jnp.asarray(trajs["valid"], bool)
         order = jnp.argsort(~valid, stable=True)[:k]  # valid entries first, in batch order

@@ -1,6 +1,6 @@
 """Cost of reset-by-scatter: env steps/s of a plain vmapped `env.step` against `Restarter.step`
-(auto-reset from the start pools), without and with a full flat prioritized start buffer at ratio 0.1
-and horizon 10 (buffer slots restart every 10 steps).
+(auto-reset from the start pools), without and with a full flat prioritized start buffer at the ratio
+nearest 0.1 that the env count realises (6 of 64 slots) and horizon 10 (buffer slots restart every 10 steps).
 
   python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200]
 """
@@ -47,8 +47,10 @@ def main():
   t_plain = _time(plain, jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n)), keys)
 
   rows = [("plain vmapped env.step (no resets)", t_plain)]
-  for name, buf in (("restarts, no buffer", None), ("restarts + flat prioritized buffer, ratio 0.1", "flat")):
-    cfg = restarts.Config(buffer=buf or "none", buffer_horizon=10, min_fill=1)
+  slots = round(0.1 * n)  # slots mode restarts whole env slots: the ratio nearest 0.1 that n envs realise
+  ratio = slots / n
+  for name, buf in (("restarts, no buffer", None), (f"restarts + flat prioritized buffer, {slots}/{n} slots", "flat")):
+    cfg = restarts.Config(buffer=buf or "none", horizon=10, min_fill=1)
     flat = buffers.flat(4096, prioritized=True) if buf else None
     r = restarts.Restarter(env, cfg, n, flat)
     bstate = None
@@ -61,7 +63,7 @@ def main():
     def run(carry, keys):
       def body(c, k):
         rs, b = c
-        rs, _, b = r.step(rs, actions(k), b, 0.1, 10**9)
+        rs, _, b = r.step(rs, actions(k), b, ratio, 10**9)
         return (rs, b), None
       return jax.lax.scan(body, carry, keys)[0]
     rows.append((name, _time(run, (rs, bstate), keys)))

@@ -1,38 +1,49 @@
-"""Reset-by-scatter: batched auto-resets from original starts or from a start-state buffer (SPEC §2).
+"""Reset-by-scatter: batched auto-resets from original starts or from a start-state buffer (paper 4.3).
 
 After every step, the envs that are done are replaced, in one branch-free operation (`jnp.where` over
 the state pytree), by an original start or a buffered start. Which one is decided per env slot:
 
-- mode ``slots`` (default): the first ``round(ratio * num_envs)`` slots always restart from the buffer,
-  so the share of experienced steps that stem from buffered starts is exactly `ratio` (paper 4.3);
+- mode ``slots`` (default): the first ``ratio * num_envs`` slots always restart from the buffer, so
+  the share of experienced steps that stem from buffered starts is exactly `ratio` (paper 4.3). That
+  needs ``ratio * num_envs`` to be a whole number: `buffered_slots` checks it on the host (the config
+  does so for every ratio of a sweep before anything is traced);
 - mode ``episodes``: a Bernoulli(`ratio`) draw at each reset, so the share of *restarts* is `ratio`.
 
 `ratio` is a traced value: a sweep can `vmap` over it. Until the buffer holds `min_fill` states and
 `start_after` training steps have passed, buffer slots restart from original starts.
 
 Horizons are truncations, never terminations: an original start runs for the env's time limit T, a
-flat-buffer start for `buffer_horizon` steps, an episodic-buffer start from episodic step t for
+flat-buffer start for `horizon` steps, an episodic-buffer start from episodic step t for
 h = T - t steps (paper 4.3.2). Every transition carries the true final observation of its episode
 (`next_obs`, taken before the reset) so agents bootstrap from it on truncation.
 
 **Start pools.** Starts are not made on the spot: the state keeps two pools of `pool_size` ready
 starts, one of fresh `env.reset` draws and one of restored buffer samples. A done env takes the next
 unused row of its pool; after each step `refresh` rows of each pool are redrawn, round-robin, so
-every row is renewed at least every `pool_size / refresh` steps. An auto-reset thus costs a gather and a `where`, and the resets and restores run on
-`refresh` rows per step instead of on all envs, which keeps restarts below the cost of an env step.
-Original starts are fresh draws, never "the same first state forever"; a pool row is reused before it
-is renewed only when more than `refresh` envs per step take from one pool on average, and a buffered start
-may be up to `pool_size / refresh` steps stale with respect to the buffer.
+every row is renewed at least every `pool_size / refresh` steps. An auto-reset thus costs a gather and
+a `where`, and the resets and restores run on `refresh` rows per step instead of on all envs, which
+keeps restarts below the cost of an env step. Original starts are fresh draws, never "the same first
+state forever"; a pool row is reused before it is renewed only when more than `refresh` envs per step
+take from one pool on average, and a buffered start may be up to `pool_size / refresh` steps stale
+with respect to the buffer. Rows of the buffered pool drawn before the buffer was ready hold original
+starts and are marked so (`Pool.buffered`): a buffer slot that takes one restarts as an original start
+(horizon T, t = 0, `from_buffer` False), so for up to `pool_size / refresh` steps after the buffer
+becomes ready the buffered share is below `ratio`, and every start flagged `from_buffer` is a restored
+buffered state with its own horizon and t.
 
 **Episodic bookkeeping.** With the episodic buffer, each env records its episode's states and rewards,
 and finished episodes go to `episodic.add_trajectories` with their origin (original start, or the
 class, trajectory, step and version of the buffered state they branched from), where the admission
 rule decides what is kept. The flat buffer is fed by the agent instead, since its priorities are the
-agent's TD errors: transitions carry the snapshot (`snap`) and episodic step (`t`) of each visited state.
+agent's TD errors: transitions carry the snapshot (`snap`) and episodic step (`t`) of each visited state,
+and, on the first step of an episode restored from the flat buffer, the buffer slot it came from
+(`start_index`, with the buffer's `writes` when it was sampled, `start_sampled_at`), so the agent can
+write that state's new TD error back as its priority (`buffers.flat(...).update_priorities`).
 """
 from __future__ import annotations
 
 import dataclasses
+import fractions
 from typing import Any, Optional
 
 import chex
@@ -45,15 +56,39 @@ BUFFERS = ("none", "flat", "episodic")
 MODES = ("slots", "episodes")
 
 
+def buffered_slots(ratio: float, num_envs: int, envs_key: str = "num_envs", mode_key: str = "mode") -> int:
+  """The env slots that restart from the buffer in mode ``slots``: ``ratio * num_envs``, a whole number.
+
+  A host-side check (plain Python numbers): a ratio that ``num_envs`` slots cannot realise exactly
+  raises a ``ValueError`` naming the nearest exact ratios and env counts, since rounding would give
+  another share of buffered experience than asked for (0.1 of 16 envs would be 2/16 = 12.5 %).
+  """
+  ratio, n = float(ratio), int(num_envs)
+  k = round(ratio * n)
+  if abs(ratio * n - k) <= 1e-6:
+    return k
+  lo, hi = int(ratio * n) / n, (int(ratio * n) + 1) / n
+  frac = fractions.Fraction(ratio).limit_denominator(10_000)
+  envs = ""
+  if abs(float(frac) - ratio) <= 1e-9:
+    q = frac.denominator
+    counts = sorted({c for c in ((n // q) * q, (n // q + 1) * q) if c >= 1})
+    envs = f"{envs_key} a multiple of {q} for {ratio:g} (nearest: {', '.join(map(str, counts))}), "
+  raise ValueError(
+      f"got {ratio:g} with {envs_key} = {n}, i.e. {ratio * n:g} env slots, but slots mode restarts whole "
+      f"slots from the buffer (rounding would give {k}/{n} = {k / n:g}); allowed: a multiple of 1/{n} "
+      f"(nearest: {lo:g}, {hi:g}), {envs}or {mode_key} 'episodes'")
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
   """Static restart settings; validated at construction."""
 
   buffer: str = "none"
   mode: str = "slots"
-  buffer_horizon: Optional[int] = None   # flat buffer: steps from a buffered start (None: T)
+  horizon: Optional[int] = None          # flat buffer: steps from a buffered start (None: T)
   start_after: int = 0                   # training steps before buffered starts begin
-  min_fill: int = 1                      # states (flat) or trajectories (episodic) needed first
+  min_fill: int = 1                      # states (flat) or trajectories (episodic) needed first (>= 1)
   pool_size: Optional[int] = None        # ready starts per pool (None: num_envs)
   refresh: Optional[int] = None          # pool rows redrawn per step (None: ceil(pool_size / 8))
 
@@ -62,39 +97,45 @@ class Config:
       raise ValueError(f"restarts.buffer: got {self.buffer!r}; allowed: {', '.join(BUFFERS)}")
     if self.mode not in MODES:
       raise ValueError(f"restarts.mode: got {self.mode!r}; allowed: {', '.join(MODES)}")
-    for name in ("buffer_horizon", "pool_size", "refresh"):
+    for name in ("horizon", "pool_size", "refresh"):
       v = getattr(self, name)
       if v is not None and (not isinstance(v, int) or v < 1):
         raise ValueError(f"restarts.{name}: got {v!r}; allowed: a positive integer or None")
-    for name in ("start_after", "min_fill"):
+    for name, low in (("start_after", 0), ("min_fill", 1)):
       v = getattr(self, name)
-      if not isinstance(v, int) or v < 0:
-        raise ValueError(f"restarts.{name}: got {v!r}; allowed: an integer >= 0")
+      if not isinstance(v, int) or v < low:
+        raise ValueError(f"restarts.{name}: got {v!r}; allowed: an integer >= {low}")
 
 
 @chex.dataclass(frozen=True)
 class Origin:
-  """Where an episode started: class/trajectory/step/version of its buffered state, or -1s."""
+  """Where an episode started: the episodic buffer's class/trajectory/step/version of its buffered
+  state, or the flat buffer's slot `index` and the buffer's `writes` when it was sampled (`sampled_at`);
+  -1 where they do not apply (t0 and sampled_at: 0)."""
 
   class_id: jax.Array
   traj_id: jax.Array
   t0: jax.Array
   version: jax.Array
+  index: jax.Array
+  sampled_at: jax.Array
 
   @staticmethod
   def original(shape) -> "Origin":
-    m = -jnp.ones(shape, jnp.int32)
-    return Origin(class_id=m, traj_id=m, t0=jnp.zeros(shape, jnp.int32), version=m)
+    m, z = -jnp.ones(shape, jnp.int32), jnp.zeros(shape, jnp.int32)
+    return Origin(class_id=m, traj_id=m, t0=z, version=m, index=m, sampled_at=z)
 
 
 @chex.dataclass(frozen=True)
 class Pool:
-  """`pool_size` ready starts: env states with their episodic step, horizon and origin."""
+  """`pool_size` ready starts: env states with their episodic step, horizon, origin and whether each
+  is a restored buffered state (False: an original start)."""
 
   env: Any
   t: jax.Array
   horizon: jax.Array
   origin: Origin
+  buffered: jax.Array  # [pool_size] bool
   cursor: jax.Array  # next unused row (mod pool_size)
   fill: jax.Array    # next row to redraw (mod pool_size), round-robin
 
@@ -107,7 +148,7 @@ class State:
   t: jax.Array            # [N] episodic step of the current state, counted from the original start
   steps: jax.Array        # [N] steps since this episode's start
   horizon: jax.Array      # [N] steps this episode may run before it is truncated
-  from_buffer: jax.Array  # [N] bool: this episode started from a buffered state
+  from_buffer: jax.Array  # [N] bool: this episode started from a restored buffered state
   origin: Origin          # [N]
   ep_return: jax.Array    # [N] undiscounted return so far
   traj: Any               # episodic buffer only: {'states': Snapshot [N, T], 'rewards': [N, T]}, else None
@@ -132,7 +173,7 @@ class Restarter:
     self.T = int(env.episode_length)
     self.pool_size = cfg.pool_size or num_envs
     self.refresh = min(self.pool_size, cfg.refresh or -(-self.pool_size // 8))
-    self.buffer_horizon = cfg.buffer_horizon or self.T
+    self.horizon = cfg.horizon or self.T
 
   # ----------------------------------------------------------------------------------------------
   def example_item(self, key=None):
@@ -152,7 +193,7 @@ class Restarter:
     env_state = self._reset(k_env, n)
     pool_env = self._reset(k_pool, p)
     pool = Pool(env=pool_env, t=jnp.zeros(p, jnp.int32), horizon=jnp.full(p, self.T, jnp.int32),
-                origin=Origin.original(p), cursor=jnp.zeros((), jnp.int32), fill=jnp.zeros((), jnp.int32))
+                origin=Origin.original(p), buffered=jnp.zeros(p, bool), cursor=jnp.zeros((), jnp.int32), fill=jnp.zeros((), jnp.int32))
     traj = None
     if self.cfg.buffer == "episodic":
       snap = snapshot.take(self.env, env_state)
@@ -168,10 +209,12 @@ class Restarter:
     """Whether buffered starts may be used: enough stored and `start_after` steps passed."""
     if self.cfg.buffer == "none":
       return jnp.zeros((), bool)
-    return (self.buffer.size(buffer_state) >= max(self.cfg.min_fill, 1)) & (train_steps >= self.cfg.start_after)
+    return (self.buffer.size(buffer_state) >= self.cfg.min_fill) & (train_steps >= self.cfg.start_after)
 
   def buffer_slots(self, key, ratio):
     """[N] bool: which done envs would restart from the buffer (mode `slots` or `episodes`)."""
+    if self.cfg.mode == "slots" and isinstance(ratio, (int, float)):
+      buffered_slots(ratio, self.num_envs)  # a concrete ratio is checked here; a traced one by the caller
     ratio = jnp.asarray(ratio, jnp.float32)
     if self.cfg.mode == "slots":
       return jnp.arange(self.num_envs) < jnp.round(ratio * self.num_envs)
@@ -181,7 +224,7 @@ class Restarter:
     """Rows for the envs in `mask`, taken in order from the pool's cursor; returns (rows, pool)."""
     rank = jnp.cumsum(mask) - 1
     rows = (pool.cursor + rank) % self.pool_size
-    picked = jax.tree.map(lambda x: x[rows], (pool.env, pool.t, pool.horizon, pool.origin))
+    picked = jax.tree.map(lambda x: x[rows], (pool.env, pool.t, pool.horizon, pool.origin, pool.buffered))
     return picked, pool.replace(cursor=(pool.cursor + jnp.sum(mask)) % self.pool_size)
 
   def _refresh_rows(self, pool: Pool):
@@ -193,16 +236,18 @@ class Restarter:
     """`refresh` starts restored from buffer samples into `template` (fresh original starts)."""
     k = self.refresh
     if self.cfg.buffer == "flat":
-      items, _, _ = self.buffer.sample(buffer_state, key, k)
+      items, idx, _ = self.buffer.sample(buffer_state, key, k)
       snap, t = items["snap"], items["t"]
-      horizon = jnp.full(k, self.buffer_horizon, jnp.int32)
-      origin = Origin.original(k)
+      horizon = jnp.full(k, self.horizon, jnp.int32)
+      origin = Origin.original(k).replace(index=idx.astype(jnp.int32),
+                                          sampled_at=jnp.broadcast_to(buffer_state.writes, (k,)))
     else:
       snap, t, info = self.buffer.sample(buffer_state, key, k)
       t = t.astype(jnp.int32)
       horizon = info["h"].astype(jnp.int32)
-      origin = Origin(class_id=info["class_id"].astype(jnp.int32), traj_id=info["traj_id"].astype(jnp.int32),
-                      t0=t, version=info["version"].astype(jnp.int32))
+      origin = Origin.original(k).replace(
+          class_id=info["class_id"].astype(jnp.int32), traj_id=info["traj_id"].astype(jnp.int32),
+          t0=t, version=info["version"].astype(jnp.int32))
     return snapshot.restore(self.env, template, snap, batch_dims=1), t, horizon, origin
 
   def _refill(self, key, state: State, buffer_state, train_steps):
@@ -218,23 +263,27 @@ class Restarter:
     if self.cfg.buffer == "none":
       return originals, state.buffered
     restored, t, horizon, origin = self._sample_buffered(k_buf, buffer_state, fresh)
-    # An empty buffer yields meaningless samples: keep those rows valid original starts until it fills.
+    # A buffer that is not ready yields meaningless samples: those rows stay original starts, marked so.
     ready = self.buffer_ready(buffer_state, train_steps)
     new = jax.tree.map(lambda r, f: jnp.where(_bcast(ready, r), r, f),
                        (restored, t, horizon, origin),
                        (fresh, zeros, jnp.full(self.refresh, self.T, jnp.int32), Origin.original(self.refresh)))
+    new = new + (jnp.broadcast_to(ready, (self.refresh,)),)
     rows, b = self._refresh_rows(state.buffered)
-    env, t, horizon, origin = jax.tree.map(lambda a, v: a.at[rows].set(v), (b.env, b.t, b.horizon, b.origin), new)
-    return originals, b.replace(env=env, t=t, horizon=horizon, origin=origin)
+    env, t, horizon, origin, buffered = jax.tree.map(
+        lambda a, v: a.at[rows].set(v), (b.env, b.t, b.horizon, b.origin, b.buffered), new)
+    return originals, b.replace(env=env, t=t, horizon=horizon, origin=origin, buffered=buffered)
 
   # ----------------------------------------------------------------------------------------------
   def step(self, state: State, action, buffer_state=None, ratio=0.0, train_steps=0):
     """One env step with auto-reset. Returns (state, transition, buffer_state).
 
     transition: obs, action, reward, next_obs (true final observation), terminated, truncated,
-    done (float32 [N]), from_buffer (bool [N]), episode_return / episode_length (valid where done),
-    metrics (the env's, at the step), t [N] and, with the flat buffer, snap (Snapshot [N]) of the
-    state acted in.
+    done (float32 [N]), from_buffer (bool [N]: the episode began at a restored buffered state),
+    episode_return / episode_length (valid where done), metrics (the env's, at the step), t [N] and,
+    with the flat buffer, snap (Snapshot [N]) of the state acted in, start_index (int32 [N]: on an
+    episode's first step, the flat-buffer slot its state was restored from; -1 elsewhere) and
+    start_sampled_at (int32 [N]: the buffer's `writes` when that slot was sampled).
     """
     k_slots, k_refill, k_next = jax.random.split(state.key, 3)
     pre = state.env
@@ -254,6 +303,9 @@ class Restarter:
     traj = state.traj
     if self.cfg.buffer == "flat":
       transition["snap"] = snapshot.take(self.env, pre)
+      first = (state.steps == 0) & state.from_buffer
+      transition["start_index"] = jnp.where(first, state.origin.index, -1)
+      transition["start_sampled_at"] = state.origin.sampled_at
     elif self.cfg.buffer == "episodic":
       idx = jnp.arange(self.num_envs)
       pos = jnp.minimum(state.steps, self.T - 1)
@@ -265,12 +317,13 @@ class Restarter:
           "states": traj["states"], "rewards": traj["rewards"], "length": steps, "valid": done,
           "class_id": o.class_id, "traj_id": o.traj_id, "t0": o.t0, "version": o.version})
 
-    # Who restarts from where.
+    # Who restarts from where: a buffer slot whose pool row holds no buffered state takes an original start.
     ready = self.buffer_ready(buffer_state, train_steps)
-    take_buf = done & self.buffer_slots(k_slots, ratio) & ready
+    want_buf = done & self.buffer_slots(k_slots, ratio) & ready
+    (b_env, b_t, b_h, b_origin, b_real), buffered = self._take(state.buffered, want_buf)
+    take_buf = want_buf & b_real
     take_orig = done & ~take_buf
-    (o_env, o_t, o_h, o_origin), originals = self._take(state.originals, take_orig)
-    (b_env, b_t, b_h, b_origin), buffered = self._take(state.buffered, take_buf)
+    (o_env, o_t, o_h, o_origin, _), originals = self._take(state.originals, take_orig)
 
     def pick(cur, orig, buf):
       return jax.tree.map(lambda c, o, b: jnp.where(_bcast(take_orig, c), o, jnp.where(_bcast(take_buf, c), b, c)),

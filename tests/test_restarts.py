@@ -41,7 +41,7 @@ def _run(cfg, ratios, steps=STEPS, env_name="point_mass", buffer=None, key=0, n_
 
 @pytest.fixture(scope="module")
 def flat_slots():
-  return _run(restarts.Config(buffer="flat", buffer_horizon=HORIZON, min_fill=8), [0.25, 0.5])
+  return _run(restarts.Config(buffer="flat", horizon=HORIZON, min_fill=8), [0.25, 0.5])
 
 
 def test_slots_mode_restarts_exactly_round_ratio_n_slots_from_the_buffer(flat_slots):
@@ -96,7 +96,7 @@ def test_original_starts_are_fresh_draws(flat_slots):
 
 def test_episodes_mode_share_of_buffered_restarts_converges_to_ratio():
   ratio = 0.3
-  tr = _run(restarts.Config(buffer="flat", mode="episodes", buffer_horizon=1, min_fill=8), [ratio], steps=240,
+  tr = _run(restarts.Config(buffer="flat", mode="episodes", horizon=1, min_fill=8), [ratio], steps=240,
             n_envs=64)
   done = (tr["done"][0] > 0)[40:]
   share = tr["started_from_buffer"][0][40:][done].mean()
@@ -127,5 +127,5 @@ def test_config_errors_name_the_field():
     restarts.Config(mode="sometimes")
   with pytest.raises(ValueError, match="restarts.buffer.*none, flat, episodic"):
     restarts.Config(buffer="fifo")
-  with pytest.raises(ValueError, match="restarts.buffer_horizon"):
-    restarts.Config(buffer_horizon=0)
+  with pytest.raises(ValueError, match="restarts.horizon"):
+    restarts.Config(horizon=0)

@@ -11,36 +11,50 @@ from typing import Optional
 
 import yaml
 
+from mjx_starts import buffers, restarts
+
 
 class ConfigError(ValueError):
   """A bad configuration value; the message names the key and the allowed values."""
 
 
-def _field(default, *, choices=None, low=None, high=None, doc=""):
-  return dataclasses.field(default=default, metadata={"choices": choices, "low": low, "high": high, "doc": doc})
+def _field(default, *, choices=None, low=None, above=None, high=None, doc=""):
+  """A config field; `low` / `high` are inclusive bounds, `above` an exclusive lower bound."""
+  return dataclasses.field(default=default, metadata={"choices": choices, "low": low, "above": above, "high": high,
+                                                      "doc": doc})
 
 
 @dataclasses.dataclass(frozen=True)
 class Starts:
-  """Start-state buffer and restart settings (paper 4.3, SPEC §2)."""
+  """Start-state buffer and restart settings (paper 4.3; `mjx_starts.restarts`, `mjx_starts.buffers`).
 
-  buffer: str = _field("none", choices=("none", "flat", "episodic"))
+  The choices and ranges are those of the code that implements them (`restarts.BUFFERS`,
+  `restarts.MODES`, `buffers.ADMISSIONS`; eps > 0 as the buffers require), so a value the config
+  accepts is one the buffers and the restarter accept.
+  """
+
+  buffer: str = _field("none", choices=restarts.BUFFERS)
   ratio: float = _field(0.0, low=0.0, high=1.0, doc="share of experienced steps from buffered starts")
-  mode: str = _field("slots", choices=("slots", "episodes"))
+  mode: str = _field("slots", choices=restarts.MODES)
   horizon: Optional[int] = _field(None, low=1, doc="flat buffer: steps from a buffered start (null: T)")
   start_after: int = _field(0, low=0, doc="training steps before buffered starts are used")
-  min_fill: int = _field(1, low=1)
+  min_fill: int = _field(1, low=1, doc="states (flat) or trajectories (episodic) stored before buffered starts")
   # flat buffer
   capacity: int = _field(20_000, low=1)
   prioritized: bool = _field(False)
   alpha: float = _field(0.4, low=0.0)
-  eps: float = _field(1e-6, low=0.0)
+  eps: float = _field(1e-6, above=0.0)
   store_every: int = _field(1, low=1, doc="keep every k-th step of a rollout's visited states")
+  refresh_priorities: bool = _field(True, doc="prioritized flat buffer: write the TD error of an episode's "
+                                              "first step back as its start state's priority (false: a "
+                                              "state keeps the priority it was stored with)")
   # episodic buffer
   num_main: int = _field(100, low=1)
   num_sub: int = _field(10, low=0)
-  episodic_eps: float = _field(1e-8, low=0.0)
-  admission: str = _field("beats_lowest", choices=("beats_lowest", "always_replace_lowest"))
+  episodic_eps: float = _field(1e-8, above=0.0)
+  admission: str = _field("beats_lowest", choices=buffers.ADMISSIONS,
+                          doc="replace the lowest-return trajectory when full: on a strictly greater "
+                              "return, also on ties, or never")
   # start pools (see mjx_starts.restarts)
   pool_size: Optional[int] = _field(None, low=1)
   refresh: Optional[int] = _field(None, low=1)
@@ -48,7 +62,7 @@ class Starts:
 
 @dataclasses.dataclass(frozen=True)
 class PPO:
-  """PPO hyperparameters (SPEC §4; OpenAI Baselines defaults where the paper is silent)."""
+  """PPO hyperparameters (paper 5; OpenAI Baselines defaults where the paper is silent)."""
 
   num_envs: int = _field(16, low=1)
   unroll_length: int = _field(128, low=1, doc="steps per env per update")
@@ -69,7 +83,7 @@ class PPO:
 
 @dataclasses.dataclass(frozen=True)
 class DDPG:
-  """DDPG hyperparameters (paper 5.1, SPEC §4)."""
+  """DDPG hyperparameters (paper 5.1; OpenAI Baselines' DDPG where the paper is silent)."""
 
   num_envs: int = _field(1, low=1)
   steps_per_update: int = _field(1, low=1, doc="env steps per env between gradient steps")
@@ -126,6 +140,17 @@ class Config:
           raise ConfigError(f"ratios: got {self.ratios!r}; allowed: a list of numbers in [0, 1]")
     if self.starts.buffer == "none" and any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
       raise ConfigError("starts.ratio: a ratio > 0 needs starts.buffer 'flat' or 'episodic'")
+    num_envs = getattr(self, self.agent).num_envs
+    if self.starts.mode == "slots":
+      key = "ratios" if self.ratios is not None else "starts.ratio"
+      for r in (self.ratios if self.ratios is not None else (self.starts.ratio,)):
+        try:
+          restarts.buffered_slots(r, num_envs, envs_key=f"{self.agent}.num_envs", mode_key="starts.mode")
+        except ValueError as e:
+          raise ConfigError(f"{key}: {e}") from None
+    if self.agent == "ppo" and (num_envs * self.ppo.unroll_length) % self.ppo.num_minibatches:
+      raise ConfigError(f"ppo.num_minibatches: got {self.ppo.num_minibatches}; allowed: a divisor of "
+                        f"ppo.num_envs * ppo.unroll_length = {num_envs * self.ppo.unroll_length}")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -160,6 +185,8 @@ def _check(path: str, f: dataclasses.Field, value):
     raise ConfigError(f"{path}: got {value!r}; allowed: {', '.join(map(str, md['choices']))}")
   if md.get("low") is not None and value < md["low"]:
     raise ConfigError(f"{path}: got {value!r}; allowed: >= {md['low']}")
+  if md.get("above") is not None and not value > md["above"]:
+    raise ConfigError(f"{path}: got {value!r}; allowed: > {md['above']}")
   if md.get("high") is not None and value > md["high"]:
     raise ConfigError(f"{path}: got {value!r}; allowed: <= {md['high']}")
   return value

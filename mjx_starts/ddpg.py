@@ -9,8 +9,10 @@ coefficient 1.01, adaption every 50 updates).
 The critic's target is ``y = r + gamma * (1 - terminated) * Q'(s', mu'(s'))`` with `s'` the true final
 observation: time limits and buffer horizons are truncations and bootstrap (Pardo et al. 2018); only
 terminations cut the bootstrap. The TD errors ``y - Q(s, a)`` of the visited states are their
-priorities in a TD-prioritized flat start buffer (paper 4.3.1); the episodic buffer lives in the
-restarter and needs nothing from the agent (paper 5.1.1).
+priorities in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
+step from a buffered state is written back as that state's new priority (`starts.refresh_priorities`;
+the critic's, from the rollout's own transitions, before this iteration's updates, as PPO's value
+net); the episodic buffer lives in the restarter and needs nothing from the agent (paper 5.1.1).
 
 **Schedule.** One iteration collects `steps_per_update` steps from each of `num_envs` envs with the
 perturbed actors, adds them to the replay buffer (a uniform `buffers.flat` FIFO on device), then
@@ -196,6 +198,7 @@ def make(cfg: Config, env) -> DDPG:
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
     delta = (td_target(ts.target, tr["reward"], tr["terminated"], next_obs)
              - critic.apply(ts.params["critic"], obs, tr["action"]))
+    buf, refreshed = starts.refresh_priorities(cfg.starts, buffer, buf, tr, delta)
     buf = starts.feed_flat(cfg.starts, buffer, buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
@@ -207,6 +210,7 @@ def make(cfg: Config, env) -> DDPG:
     metrics = {k: v.mean() for k, v in info.items()}
     metrics.update(rollout.episode_metrics(tr))
     metrics.update(td_abs_mean=jnp.abs(delta).mean(), noise_scale=ts.noise_scale, noise_distance=ts.noise_distance)
+    metrics.update(refreshed)
     return ts.replace(key=key), metrics
 
   def chunk(ts: TrainState):

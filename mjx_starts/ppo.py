@@ -1,10 +1,11 @@
-"""PPO with start-state buffers, as one compiled program (paper 5; SPEC §4).
+"""PPO with start-state buffers, as one compiled program (paper 5).
 
 Clipped PPO (Schulman et al. 2017) with GAE and partial-episode bootstrapping (Pardo et al. 2018):
 time limits and buffer horizons are truncations, so the TD target bootstraps from V of the true final
 observation; only terminations cut the bootstrap. The state-value TD errors of the rollout,
 ``delta = r + gamma * (1 - terminated) * V(s') - V(s)``, are also the priorities of the visited
-states in a TD-prioritized flat start buffer (paper 4.3.1).
+states in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
+step from a buffered state is written back as that state's new priority (`starts.refresh_priorities`).
 
 `make(cfg, env)` returns a `PPO` namespace of pure functions:
 ``init(key) -> TrainState``, ``chunk(state) -> (state, metrics)`` (`iters_per_chunk` iterations, then
@@ -128,6 +129,7 @@ def make(cfg: Config, env) -> PPO:
     v = value.apply(params["value"], obs)
     v_next = value.apply(params["value"], next_obs)
     delta, adv, target = gae(tr["reward"], tr["terminated"], tr["done"], v, v_next, p.gamma, p.gae_lambda)
+    buf, refreshed = starts.refresh_priorities(cfg.starts, buffer, buf, tr, delta)
     buf = starts.feed_flat(cfg.starts, buffer, buf, tr, delta)
 
     data = {"obs": obs, "raw_action": tr["aux"]["raw_action"], "logp": tr["aux"]["logp"], "adv": adv,
@@ -151,6 +153,7 @@ def make(cfg: Config, env) -> PPO:
     metrics = {k: v.mean() for k, v in info.items()}
     metrics.update(rollout.episode_metrics(tr))
     metrics["td_abs_mean"] = jnp.abs(delta).mean()
+    metrics.update(refreshed)
     ts = ts.replace(params=params, opt_state=opt_state, obs_stats=stats, restarts=rs, buffer=buf, key=key, steps=steps)
     return ts, metrics
 

@@ -16,7 +16,7 @@ def make(cfg: Starts, env, num_envs: int):
   elif cfg.buffer == "episodic":
     buffer = buffers.episodic(cfg.num_main, cfg.num_sub, int(env.episode_length), eps=cfg.episodic_eps,
                               admission=cfg.admission)
-  rcfg = restarts.Config(buffer=cfg.buffer, mode=cfg.mode, buffer_horizon=cfg.horizon,
+  rcfg = restarts.Config(buffer=cfg.buffer, mode=cfg.mode, horizon=cfg.horizon,
                          start_after=cfg.start_after, min_fill=cfg.min_fill, pool_size=cfg.pool_size,
                          refresh=cfg.refresh)
   return restarts.Restarter(env, rcfg, num_envs, buffer), buffer
@@ -42,6 +42,24 @@ def feed_flat(cfg: Starts, buffer, buf_state, transitions, td_errors):
     return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])  # explicit: leaves may have empty axes
   items = {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])}
   return buffer.add(buf_state, items, keep(td_errors) if cfg.prioritized else None)
+
+
+def refresh_priorities(cfg: Starts, buffer, buf_state, transitions, td_errors):
+  """Write back the TD errors of episodes' first steps from flat-buffer states as those states' priorities.
+
+  PER's proportional scheme (Schaul et al. 2016; paper 4.3.1) recomputes a sampled item's priority
+  when its TD error is next computed; for a start state that is the first transition of the episode
+  it started, `td_errors` [L, N] of the rollout `transitions` [L, N]. Slots overwritten since they were
+  sampled are left alone (`sampled_at`). A no-op unless the flat buffer is prioritized and
+  `refresh_priorities` is on. Returns (buffer state, metrics): `priority_refreshes`, the number of
+  priorities written back, when it applies.
+  """
+  if cfg.buffer != "flat" or not cfg.prioritized or not cfg.refresh_priorities:
+    return buf_state, {}
+  idx, at = transitions["start_index"].reshape(-1), transitions["start_sampled_at"].reshape(-1)
+  new = buffer.update_priorities(buf_state, idx, td_errors.reshape(-1), sampled_at=at)
+  written = jnp.sum((idx >= 0) & buffer.current(buf_state, idx, at)).astype(jnp.float32)
+  return new, {"priority_refreshes": written}
 
 
 def buffer_metrics(cfg: Starts, buffer, buf_state) -> dict:

@@ -45,7 +45,8 @@ def ours(n, steps, buffer: bool):
   per_iter = n * unroll
   iters = -(-steps // (3 * per_iter))
   starts = ["starts.buffer=none"] if not buffer else [
-      "starts.buffer=flat", "starts.ratio=0.1", "starts.horizon=10", "starts.prioritized=true",
+      # the ratio nearest 0.1 that n env slots realise exactly (205/2048 at 2048 envs)
+      "starts.buffer=flat", f"starts.ratio={round(0.1 * n) / n!r}", "starts.horizon=10", "starts.prioritized=true",
       "starts.capacity=20000", "starts.store_every=8"]
   cfg = config.load("configs/halfcheetah_fast.yaml", (
       f"ppo.num_envs={n}", f"ppo.unroll_length={unroll}", f"ppo.num_minibatches={MINIBATCHES}",

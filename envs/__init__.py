@@ -1,7 +1,7 @@
 """MJX environments and the one registry that names them.
 
-`make(name, **kwargs)` builds an env; `episode_length(env)` is its time limit T, enforced as a
-truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
+`make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
+as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Evaluation from the original start distribution only, inside the compiled program (SPEC §2)."""
+"""Evaluation from the original start distribution only (never from buffered starts), inside the compiled program."""
 from __future__ import annotations
 
 from typing import Callable

@@ -113,7 +113,7 @@ def _check_finite(metrics: dict, step: int):
 
 
 def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None,
-        progress: bool = True) -> str:
+        progress: bool = True) -> tuple[str, float]:
   """Train `cfg` to its end (or `max_chunks` more chunks); returns (run folder, wall seconds)."""
   folder = os.path.join(out_dir, cfg.name)
   ckpt_dir = os.path.join(folder, "checkpoints")

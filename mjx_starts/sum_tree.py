@@ -116,7 +116,8 @@ def set(tree: SumTree, idx: jax.Array, values: jax.Array, *, method: str = "auto
     ``"path"`` recomputes only the written leaves' ancestors, level by level (O(B log B + B log
     cap), a sort and one small gather/scatter per level); ``"auto"`` (default) takes ``"path"``
     only on a CPU backend when ``cap >= PATH_MIN_RATIO * B``, where it measured faster on 2 CPU
-    cores (benchmarks/README.md), and ``"rebuild"`` otherwise (SPEC §2: never slower on an H100).
+    cores (benchmarks/README.md), and ``"rebuild"`` otherwise (on an H100, rebuilding was never slower
+    than patching the path).
     """
     cap = capacity(tree)
     idx = jnp.asarray(idx, jnp.int32).reshape(-1)

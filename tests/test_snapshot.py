@@ -1,4 +1,4 @@
-"""Restoring a snapshot reproduces the original trajectory bit for bit (SPEC §2)."""
+"""Restoring a snapshot reproduces the original trajectory bit for bit."""
 import jax
 import numpy as np
 

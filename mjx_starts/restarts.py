@@ -26,10 +26,10 @@ keeps restarts below the cost of an env step. Original starts are fresh draws, n
 state forever"; a pool row is reused before it is renewed only when more than `refresh` envs per step
 take from one pool on average, and a buffered start may be up to `pool_size / refresh` steps stale
 with respect to the buffer. Rows of the buffered pool drawn before the buffer was ready hold original
-starts and are marked so (`Pool.buffered`): a buffer slot that takes one restarts as an original start
-(horizon T, t = 0, `from_buffer` False), so for up to `pool_size / refresh` steps after the buffer
-becomes ready the buffered share is below `ratio`, and every start flagged `from_buffer` is a restored
-buffered state with its own horizon and t.
+starts and are marked so (`Pool.buffered`): buffer slots take only marked rows (reusing them while
+few are, as sampling with replacement would), and only at the step the buffer becomes ready, before
+any row is marked, do they restart as original starts (horizon T, t = 0, `from_buffer` False). So
+every start flagged `from_buffer` is a restored buffered state with its own horizon and t.
 
 **Episodic bookkeeping.** With the episodic buffer, each env records its episode's states and rewards,
 and finished episodes go to `episodic.add_trajectories` with their origin (original start, or the
@@ -220,12 +220,25 @@ class Restarter:
       return jnp.arange(self.num_envs) < jnp.round(ratio * self.num_envs)
     return jax.random.uniform(key, (self.num_envs,)) < ratio
 
-  def _take(self, pool: Pool, mask):
-    """Rows for the envs in `mask`, taken in order from the pool's cursor; returns (rows, pool)."""
+  def _take(self, pool: Pool, mask, buffered_only: bool = False):
+    """Rows for the envs in `mask`, taken in order from the pool's cursor; returns (rows, pool).
+
+    With `buffered_only`, rows that hold no buffered state are skipped (the marked rows are taken in
+    cursor order, cyclically); the rows' `buffered` flag is False for all only when no row is marked.
+    Once every row is marked, both ways take the same rows.
+    """
     rank = jnp.cumsum(mask) - 1
-    rows = (pool.cursor + rank) % self.pool_size
+    p = self.pool_size
+    if buffered_only:
+      candidates = (pool.cursor + jnp.arange(p)) % p
+      marked = jnp.cumsum(pool.buffered[candidates])
+      count = marked[-1]
+      pos = jnp.searchsorted(marked, rank % jnp.maximum(count, 1) + 1)  # the (rank+1)-th marked candidate
+      rows = candidates[jnp.minimum(pos, p - 1)]
+    else:
+      rows = (pool.cursor + rank) % p
     picked = jax.tree.map(lambda x: x[rows], (pool.env, pool.t, pool.horizon, pool.origin, pool.buffered))
-    return picked, pool.replace(cursor=(pool.cursor + jnp.sum(mask)) % self.pool_size)
+    return picked, pool.replace(cursor=(pool.cursor + jnp.sum(mask)) % p)
 
   def _refresh_rows(self, pool: Pool):
     """The rows redrawn this step and the pool with its fill pointer advanced."""
@@ -317,10 +330,11 @@ class Restarter:
           "states": traj["states"], "rewards": traj["rewards"], "length": steps, "valid": done,
           "class_id": o.class_id, "traj_id": o.traj_id, "t0": o.t0, "version": o.version})
 
-    # Who restarts from where: a buffer slot whose pool row holds no buffered state takes an original start.
+    # Who restarts from where: buffer slots take marked rows of the buffered pool; with none marked yet
+    # (the step the buffer becomes ready), an original start.
     ready = self.buffer_ready(buffer_state, train_steps)
     want_buf = done & self.buffer_slots(k_slots, ratio) & ready
-    (b_env, b_t, b_h, b_origin, b_real), buffered = self._take(state.buffered, want_buf)
+    (b_env, b_t, b_h, b_origin, b_real), buffered = self._take(state.buffered, want_buf, buffered_only=True)
     take_buf = want_buf & b_real
     take_orig = done & ~take_buf
     (o_env, o_t, o_h, o_origin, _), originals = self._take(state.originals, take_orig)

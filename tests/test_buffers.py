@@ -407,3 +407,77 @@ def test_episodic_jit_and_vmap_equal_separate():
         assert int(one[4]) == 3  # the branch was admitted
         for a, b in zip(jax.tree.leaves(one), jax.tree.leaves(vout)):
             np.testing.assert_array_equal(np.asarray(b[i]), np.asarray(a))
+
+
+# ------------------------------------------------------------------------------------------
+# Shape checks and stale indices
+# ------------------------------------------------------------------------------------------
+
+
+def test_flat_add_names_the_field_and_shapes_of_items_unlike_the_example():
+    buf = buffers.flat(8, prioritized=True)
+    state = buf.init(EXAMPLE)
+    good = item(jnp.arange(4))
+    cases = [
+        ({**good, "qpos": jnp.zeros((4, 1))}, r"flat.add: items\['qpos'\] has shape \(4, 1\); expected \(4, 3\)"),
+        ({**good, "t": jnp.zeros(5, jnp.int32)}, r"items\['t'\] has shape \(5,\); expected \(4,\)"),
+        ({"qpos": good["qpos"]}, r"flat.add: items has the structure .*; expected"),
+    ]
+    for items, message in cases:
+        with pytest.raises(ValueError, match=message):
+            jax.jit(buf.add)(state, items)
+    with pytest.raises(ValueError, match=r"priorities has shape \(4, 1\); expected \(4,\)"):
+        buf.add(state, good, jnp.zeros((4, 1)))
+    with pytest.raises(ValueError, match=r"td_errors has shape \(3,\); expected \(2,\)"):
+        buf.update_priorities(state, jnp.zeros(2, jnp.int32), jnp.zeros(3))
+    assert int(buf.add(state, good).count) == 4
+
+
+def test_episodic_add_names_the_field_and_shapes_of_bad_batches():
+    epi, st, add = make_epi()
+    good = trajs([main(1.0)])
+    cases = [
+        ({**good, "rewards": good["rewards"][:, :-1]},
+         rf"trajs\['rewards'\] has shape \({PAD_B}, {T - 1}\); expected \({PAD_B}, {T}\)"),
+        ({**good, "states": {"x": jnp.zeros((PAD_B, T + 1, 2))}},
+         rf"trajs\['states'\]\['x'\] has shape \({PAD_B}, {T + 1}, 2\); expected \({PAD_B}, {T}, 2\)"),
+        ({**good, "states": {"x": jnp.zeros((PAD_B, T, 3))}},
+         rf"trajs\['states'\]\['x'\] has shape \({PAD_B}, {T}, 3\); expected \({PAD_B}, {T}, 2\)"),
+        ({**good, "length": jnp.zeros(PAD_B + 1, jnp.int32)},
+         rf"trajs\['length'\] has shape \({PAD_B + 1},\); expected \({PAD_B},\)"),
+        ({**good, "states": {"y": jnp.zeros((PAD_B, T, 2))}}, r"trajs\['states'\] has the structure"),
+        ({k: v for k, v in good.items() if k != "version"}, r"trajs lacks version"),
+    ]
+    for bad, message in cases:
+        with pytest.raises(ValueError, match="episodic.add_trajectories: " + message):
+            jax.jit(epi.add_trajectories)(st, bad)
+    assert int(epi.size(add(st, good))) == 1
+
+
+@FEW
+@given(hst.lists(hst.integers(1, 9), min_size=1, max_size=8), hst.integers(0, 7))
+def test_current_is_exact_and_stale_write_backs_are_skipped(batch_sizes, when):
+    """`current(state, idx, sampled_at)` against a one-by-one model of which write filled each slot."""
+    cap = 5
+    buf = buffers.flat(cap, prioritized=True)
+    state, n, filled_by = buf.init(EXAMPLE), 0, {}
+    snapshots = []
+    for b in batch_sizes:
+        snapshots.append((state, dict(filled_by)))
+        state = buf.add(state, item(jnp.arange(n, n + b)))
+        for w in range(n, n + b):
+            filled_by[w % cap] = w
+        n += b
+    assert int(state.writes) == n
+    then, filled_then = snapshots[when % len(snapshots)]
+    idx = jnp.arange(cap, dtype=jnp.int32)
+    at = jnp.full(cap, then.writes)
+    cur = np.asarray(buf.current(state, idx, at))
+    for s in range(cap):
+        if s in filled_then:
+            assert cur[s] == (filled_by[s] == filled_then[s]), (s, filled_by, filled_then)
+    new = buf.update_priorities(state, idx, jnp.full(cap, 7.0), sampled_at=at)
+    leaves = np.asarray(sum_tree.leaves(new.tree))[:cap]
+    old = np.asarray(sum_tree.leaves(state.tree))[:cap]
+    written = np.array([s in filled_then and s < int(state.count) and cur[s] for s in range(cap)])
+    np.testing.assert_array_equal(leaves, np.where(written, float(buf.priority(7.0)), old))

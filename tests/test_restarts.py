@@ -1,23 +1,28 @@
-"""Reset-by-scatter: ratios, horizons, truncation flags, final observations, fresh original starts."""
+"""Reset-by-scatter: ratios, horizons, truncation flags, final observations, fresh original starts,
+buffered starts that are buffered states, and start priorities written back."""
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import envs
-from mjx_starts import buffers, restarts
+from mjx_starts import buffers, config, restarts, rollout, starts, sum_tree
 
 N, STEPS, HORIZON = 16, 160, 4
 PUSHED = slice(12, 16)  # these slots always push +x, so they leave the arena and terminate
 
 
-def _run(cfg, ratios, steps=STEPS, env_name="point_mass", buffer=None, key=0, n_envs=N):
-  """Scan `steps` steps with random actions, vmapped over `ratios`; flat buffers get every visited state."""
+def _run(cfg, ratios, steps=STEPS, env_name="point_mass", buffer=None, key=0, n_envs=N, offsets=None):
+  """Scan `steps` steps with random actions, vmapped over `ratios` (and `offsets`, added to the training
+  step count that gates `start_after`); flat buffers get every visited state (and the final buffer
+  state comes back as `final_buffer`)."""
   env = envs.make(env_name)
   buffer = buffer or buffers.flat(512)
   r = restarts.Restarter(env, cfg, n_envs, buffer)
 
-  def one(ratio, key):
+  def one(ratio, key, offset):
     buf = buffer.init(r.example_item())
     rs = r.init(key, buf)
 
@@ -33,10 +38,14 @@ def _run(cfg, ratios, steps=STEPS, env_name="point_mass", buffer=None, key=0, n_
                  started_from_buffer=rs.from_buffer)
       out.pop("metrics"); out.pop("snap", None)
       return (rs, buf, n + n_envs), out
-    return jax.lax.scan(body, (rs, buf, 0), jax.random.split(key, steps))[1]
+    (_, buf, _), out = jax.lax.scan(body, (rs, buf, offset), jax.random.split(key, steps))
+    if cfg.buffer == "flat":
+      out["final_buffer"] = buf
+    return out
 
   keys = jax.random.split(jax.random.PRNGKey(key), len(ratios))
-  return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(jnp.asarray(ratios, jnp.float32), keys))
+  offsets = jnp.zeros(len(ratios), jnp.int32) if offsets is None else jnp.asarray(offsets, jnp.int32)
+  return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(jnp.asarray(ratios, jnp.float32), keys, offsets))
 
 
 @pytest.fixture(scope="module")
@@ -129,3 +138,95 @@ def test_config_errors_name_the_field():
     restarts.Config(buffer="fifo")
   with pytest.raises(ValueError, match="restarts.horizon"):
     restarts.Config(horizon=0)
+
+
+def test_concrete_inexact_slot_ratio_is_refused_on_the_host():
+  r = restarts.Restarter(envs.make("point_mass"), restarts.Config(buffer="flat"), 16, buffers.flat(8))
+  with pytest.raises(ValueError, match=r"got 0.1 with num_envs = 16.*nearest: 0.0625, 0.125.*multiple of 10"):
+    r.buffer_slots(jax.random.PRNGKey(0), 0.1)
+  assert restarts.buffered_slots(0.1, 20) == 2 and restarts.buffered_slots(0.6, 10) == 6
+  np.testing.assert_array_equal(r.buffer_slots(jax.random.PRNGKey(0), 0.125), np.arange(16) < 2)
+
+
+def test_buffered_share_is_exactly_the_ratio_once_every_buffer_slot_restarted(flat_slots):
+  for i, ratio in enumerate([0.25, 0.5]):
+    k = round(ratio * N)
+    started = flat_slots["started_from_buffer"][i]
+    first = np.argmax(started[:, :k].all(-1))  # the step after which every buffer slot runs a buffered episode
+    assert 0 < first < STEPS - 50
+    share = flat_slots["from_buffer"][i][first + 1:].mean(-1)
+    np.testing.assert_array_equal(share, np.full_like(share, ratio))
+
+
+@pytest.fixture(scope="module")
+def becomes_ready_before_resets():
+  """10 envs, ratio 0.5 (5 buffer slots), every original episode ending at step 49 (T = 50). Buffered
+  starts begin (`start_after`) at step 48 in run 0, two steps before, when 2 of the 10 rows of the
+  buffered start pool (2 redrawn a step) hold buffered states and the others the original starts
+  they were filled with; in run 1 at step 49 itself, before any row holds one."""
+  cfg = restarts.Config(buffer="flat", horizon=HORIZON, start_after=480)
+  return _run(cfg, [0.5, 0.5], steps=110, buffer=buffers.flat(2048), n_envs=10, offsets=[0, -10])
+
+
+@pytest.mark.parametrize("run", [0, 1])
+def test_every_start_flagged_buffered_is_a_restored_buffered_state(becomes_ready_before_resets, run):
+  tr = jax.tree.map(lambda x: x[run], becomes_ready_before_resets)
+  done, started = tr["done"] > 0, tr["started_from_buffer"]
+  slot = np.arange(10)[None, :] < 5
+  assert done[49].all()
+  if run == 0:  # 5 buffer slots restart from the 2 buffered rows (reused, as sampling with replacement)
+    assert started[49, :5].all()
+    assert len(np.unique(tr["obs"][50, :5], axis=0)) == 2
+  else:  # no buffered row yet: the buffer slots run one more original episode (horizon T), not flagged
+    assert not started[49].any() and started[99, :5].all()
+  # Every start flagged as buffered has the flat buffer's horizon; the others the time limit T.
+  np.testing.assert_array_equal(tr["horizon"][done & started], HORIZON)
+  np.testing.assert_array_equal(tr["horizon"][done & ~started], 50)
+  assert not (started & ~slot).any()
+  # Its first step names the buffer slot it was restored from: state and t are that item's.
+  first = tr["start_index"] >= 0
+  np.testing.assert_array_equal(first[1:], (done & started)[:-1])
+  assert first.sum() >= 10
+  buf = tr["final_buffer"]  # capacity 2048 > 1100 states: nothing was overwritten
+  idx = tr["start_index"][first]
+  np.testing.assert_array_equal(tr["obs"][first], np.asarray(buf.items["snap"].obs)[idx])
+  np.testing.assert_array_equal(tr["t"][first], np.asarray(buf.items["t"])[idx])
+  # buffered_step_share counts only those.
+  np.testing.assert_array_equal(tr["from_buffer"][1:], started[:-1])
+
+
+def test_first_step_td_errors_become_the_start_states_priorities():
+  """Rollouts as PPO runs them: the TD error of each episode's first step from a flat-buffer state is
+  written back at the buffer slot it was sampled from (last occurrence wins), except where that slot
+  has been overwritten since; with refresh_priorities off nothing is written back."""
+  cfg = config.load(None, ("ppo.num_envs=8", "starts.buffer=flat", "starts.ratio=0.5", "starts.horizon=2",
+                           "starts.prioritized=true", "starts.capacity=48", "starts.min_fill=8")).starts
+  env = envs.make("point_mass")
+  r, buffer = starts.make(cfg, env, 8)
+
+  def act(obs, k):
+    return jax.random.uniform(k, (8, 2), minval=-1, maxval=1), {}
+
+  @jax.jit
+  def iteration(rs, buf, n, key):
+    rs, buf, n, tr = rollout.collect(r, act, rs, buf, n, 0.5, key, 8)
+    td = jnp.arange(64, dtype=jnp.float32).reshape(8, 8) + 100.0 * jax.random.uniform(key)
+    before = buf
+    buf, m = starts.refresh_priorities(cfg, buffer, buf, tr, td)
+    off, m_off = starts.refresh_priorities(dataclasses.replace(cfg, refresh_priorities=False), buffer, before, tr, td)
+    return rs, starts.feed_flat(cfg, buffer, buf, tr, td), n, (tr, td, before, buf, off, m, m_off)
+
+  buf = starts.init_buffer(r, buffer)
+  rs, n, written, stale = r.init(jax.random.PRNGKey(0), buf), 0, 0, 0
+  for i in range(10):  # 80 steps: original episodes end at step 49, then buffered ones every 2 steps
+    rs, buf, n, (tr, td, before, after, off, m, m_off) = iteration(rs, buf, n, jax.random.PRNGKey(i + 1))
+    idx, at = np.asarray(tr["start_index"]).ravel(), np.asarray(tr["start_sampled_at"]).ravel()
+    cur = np.asarray(buffer.current(before, idx, at)) & (idx >= 0)
+    expect = np.asarray(sum_tree.leaves(before.tree)).copy()
+    for j in np.nonzero(cur)[0]:  # in batch order: the last occurrence wins
+      expect[idx[j]] = float(buffer.priority(np.asarray(td).ravel()[j]))
+    np.testing.assert_array_equal(np.asarray(sum_tree.leaves(after.tree)), expect)
+    np.testing.assert_array_equal(np.asarray(off.tree.nodes), np.asarray(before.tree.nodes))
+    assert float(m["priority_refreshes"]) == cur.sum() and m_off == {}
+    written, stale = written + cur.sum(), stale + ((idx >= 0) & ~cur).sum()
+  assert written >= 10 and stale > 0  # 64 states an iteration > capacity 48: older samples go stale

@@ -14,7 +14,10 @@ Figure 3 keeps only seeds with a goal hit in their first 50,000 training steps (
 is kept when a chunk ending at or before 50,000 steps has `train_hits_original > 0` (goal hits of
 training episodes that began at an original start, so buffered restarts of an earlier hit do not
 count twice; metrics files without it fall back to `train_success`), and the table says how many
-were kept.
+were kept of how many run. The paper reports 42 seeds after the filter, so each Figure 3 arm runs more:
+`seeds_needed` of the hit rate measured for that arm over its first 50,000 steps
+(`benchmarks/fig3_hit_rate.py`; the rate and the count are in each config's header), and the table
+marks an arm that kept fewer than 42.
 
 `--max-chunks N` runs N more chunks per arm, `--resume` continues from the checkpoints (so a long
 sweep splits into calls), `--plot-only` draws from the metrics already in `<out>/`. The wall-clock
@@ -53,6 +56,7 @@ class Figure:
   metric: str
   panels: tuple                     # ((panel title, (config name, ...)), ...)
   hit_within: Optional[int] = None  # keep only runs with a training goal hit within this many steps
+  keep: Optional[int] = None        # seeds each arm should keep after the filter (the paper's count)
 
 
 FIGURES = {
@@ -61,7 +65,7 @@ FIGURES = {
                     ("DDPG", ("fig2_fetch_reach_ddpg_baseline", "fig2_fetch_reach_ddpg_episodic")))),
     "fig3": Figure("fig3", "Thrower, PPO (paper Figure 3)", "eval_any_success",
                    (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
-                   hit_within=50_000),
+                   hit_within=50_000, keep=42),
 }
 
 
@@ -79,6 +83,21 @@ def hit_runs(rows: list[dict], within: int) -> set:
   `within` steps (`train_hits_original`, else `train_success` for older metrics files)."""
   return {(r["ratio"], r["seed"]) for r in rows
           if r["steps"] <= within and r.get("train_hits_original", r.get("train_success", 0.0)) > 0}
+
+
+def seeds_needed(hits: int, measured: int, keep: int = 42, confidence: float = 0.95, multiple: int = 8) -> int:
+  """Seeds to run so that at least `keep` pass the seed filter, from `hits` of `measured` seeds that
+  passed it in a measurement: the smallest multiple of `multiple` (a sweep then splits over 1, 2, 4 or
+  8 devices) for which at least `keep` pass with probability `confidence`. The pass rate is uncertain
+  after a few seeds, so the probability is the Beta-Binomial predictive one (uniform prior on the
+  rate, updated with the measurement), not the Binomial at the measured rate."""
+  import scipy.stats
+  if not 0 < hits <= measured:
+    raise ValueError(f"hits: got {hits} of {measured}; allowed: 1 to {measured} (no hit leaves nothing to plan on)")
+  n = multiple
+  while scipy.stats.betabinom.sf(keep - 1, n, hits + 1, measured - hits + 1) < confidence:
+    n += multiple
+  return n
 
 
 def keep_runs(rows: list[dict], within: Optional[int]) -> list[dict]:
@@ -229,11 +248,14 @@ def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
            "compile included.", ""]
   if fig.hit_within is not None:
     lines += [f"Seed filter (paper 5.1.2): only seeds with a training goal hit within their first "
-              f"{fig.hit_within:,} steps are kept; 'seeds' shows kept / run.", ""]
+              f"{fig.hit_within:,} steps are kept; 'seeds' shows kept / run"
+              + (f", marked where fewer than the paper's {fig.keep} were kept" if fig.keep else "") + ".", ""]
   lines += ["| arm | seeds | final success | steps to 90 % | seeds reaching 100 % | wall-clock | device |",
             "|---|---|---|---|---|---|---|"]
   for t in table:
     seeds = f"{t['seeds']} / {t['seeds_run']}" if fig.hit_within is not None else f"{t['seeds']}"
+    if fig.keep and t["seeds"] < fig.keep:
+      seeds += f" (fewer than {fig.keep})"
     final = "–" if t["final"] is None else f"{t['final']:.3f} ± {t['final_se']:.3f}"
     reach = "never" if t["steps_to_target"] is None else f"{t['steps_to_target']:,}"
     if t["final"] is None:

@@ -174,4 +174,5 @@ def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
   rows = {n: [json.loads(l) for l in open(tmp_path / n / "metrics.jsonl")] for n in ("resumed", "straight")}
   assert [r["chunk"] for r in rows["resumed"]] == [1, 2, 3, 4]
   assert rows["resumed"] == rows["straight"]
+  assert sum(r["priority_refreshes"] for r in rows["straight"]) > 0  # first-step TD errors written back
   assert rows["straight"][-1]["noise_scale"] != rows["straight"][0]["noise_scale"]

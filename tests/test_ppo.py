@@ -82,10 +82,13 @@ def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
   first = np.mean([r["eval_return"] for r in rows if r["chunk"] == 1])
   last = np.mean([r["eval_return"] for r in rows if r["chunk"] == 4])
   assert last > first + 2.0
-  # slots mode: 2 of 8 slots restart from the buffer once it has min_fill states.
-  assert all(r["buffered_step_share"] <= 0.25 for r in rows)
-  assert rows[-1]["buffered_step_share"] == pytest.approx(0.25)
+  # slots mode: 2 of 8 slots restart from the buffer once it has min_fill states; once both run
+  # buffered episodes (within the first chunk), the logged share is the ratio exactly.
+  assert all(r["buffered_step_share"] < 0.25 for r in rows if r["chunk"] == 1)
+  assert [r["buffered_step_share"] for r in rows if r["chunk"] > 1] == [0.25] * 6
   assert rows[-1]["buffer_fill"] == 256
+  # Start priorities are refreshed: at most one first step per buffer slot and step (2 x 32 an iteration).
+  assert all(0 < r["priority_refreshes"] <= 64 for r in rows if r["chunk"] > 1)
 
 
 @pytest.mark.parametrize("override, message", [

@@ -41,7 +41,7 @@ def test_paper_settings():
   assert (ddpg.agent, ddpg.num_seeds, ddpg.eval.every, ddpg.eval.episodes, ddpg.ratios) == ("ddpg", 5, 2000, 1, ppo.ratios)
   assert config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_baseline.yaml")).starts.buffer == "none"
   thr = config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml"))
-  assert (thr.env, thr.num_seeds, thr.total_steps, thr.ppo.learning_rate, thr.ppo.entropy_coef) == ("thrower", 42, 2_500_000, 1e-3, 0.02)
+  assert (thr.env, thr.total_steps, thr.ppo.learning_rate, thr.ppo.entropy_coef) == ("thrower", 2_500_000, 1e-3, 0.02)
   assert (thr.starts.num_main, thr.starts.num_sub, thr.starts.start_after, thr.eval.episodes) == (50, 10, 1000, 8)
   assert not thr.ppo.deterministic_eval
   assert thr.ppo.num_envs * thr.ppo.unroll_length == thr.eval.every == 2000
@@ -104,8 +104,8 @@ def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   assert (base["seeds"], base["seeds_run"], base["final"], base["steps_to_target"], base["full_seeds"]) == (2, 3, 1.0, 75_000, 1)
   assert (epi["seeds"], epi["seeds_run"], epi["final"], epi["steps_to_target"], epi["full_share"]) == (3, 4, 1.0, 50_000, 1.0)
   text = open(md).read()
-  assert "| PPO baseline | 2 / 3 | 1.000 ± 0.000 | 75,000 | 50% (1/2) |" in text
-  assert "| PPO episodic 40% | 3 / 4 | 1.000 ± 0.000 | 50,000 | 100% (3/3) |" in text
+  assert "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 75,000 | 50% (1/2) |" in text
+  assert "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 50,000 | 100% (3/3) |" in text
 
 
 @pytest.mark.slow
@@ -133,3 +133,41 @@ def test_seed_filter_counts_only_hits_from_original_starts():
           {"ratio": 0.4, "seed": 1, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.25},
           {"ratio": 0.4, "seed": 2, "steps": 60_000, "train_success": 0.3, "train_hits_original": 1.0}]
   assert reproduce.hit_runs(rows, within=50_000) == {(0.4, 1)}
+
+
+def test_fig3_table_shows_kept_of_run_and_marks_only_arms_short_of_42(tmp_path):
+  out = str(tmp_path)
+  for name, kept in (("fig3_thrower_ppo_baseline", 42), ("fig3_thrower_ppo_episodic", 41)):
+    runs = {(0.0 if "baseline" in name else 0.4, s): [0, 1] for s in range(50)}
+    hits = {k: {"train_hits_original": [1.0 if k[1] < kept else 0.0, 0.0]} for k in runs}
+    _write(out, name, runs, key="eval_any_success", extra=hits, step=25_000)
+  _, md, table = reproduce.draw(reproduce.FIGURES["fig3"], out)
+  assert [(t["seeds"], t["seeds_run"]) for t in table] == [(42, 50), (41, 50)]
+  text = open(md).read()
+  assert "| PPO baseline | 42 / 50 | 1.000 ± 0.000 |" in text
+  assert "| PPO episodic 40% | 41 / 50 (fewer than 42) | 1.000 ± 0.000 |" in text
+
+
+def test_seeds_needed_keeps_42_with_probability_095_under_the_measured_rate():
+  import scipy.stats
+  assert reproduce.seeds_needed(16, 16) == 56  # 48 seeds keep 42 only with probability < 0.95
+  for hits, measured in ((8, 8), (6, 8), (11, 16), (3, 16)):
+    n = reproduce.seeds_needed(hits, measured)
+    p = lambda m: scipy.stats.betabinom.sf(41, m, hits + 1, measured - hits + 1)
+    assert n % 8 == 0 and p(n) >= 0.95 > p(n - 8), (hits, measured, n)
+  with pytest.raises(ValueError, match="no hit"):
+    reproduce.seeds_needed(0, 8)
+
+
+def test_fig3_configs_run_the_seeds_their_measured_hit_rate_needs():
+  """Each Figure 3 config's header states the hit rate measured for its arm (benchmarks/fig3_hit_rate.py);
+  num_seeds is what it takes to keep the paper's 42 seeds after the filter."""
+  import re
+  for name in reproduce.arms(reproduce.FIGURES["fig3"]):
+    path = os.path.join(PAPER, name + ".yaml")
+    header = open(path).read()
+    m = re.search(r"measured hit rate: (\d+)/(\d+) seeds", header, re.IGNORECASE)
+    assert m, f"{name}: no measured hit rate in the header"
+    hits, measured = int(m.group(1)), int(m.group(2))
+    cfg = config.load(path)
+    assert cfg.num_seeds == reproduce.seeds_needed(hits, measured) > 42, name

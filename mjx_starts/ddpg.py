@@ -10,9 +10,9 @@ The critic's target is ``y = r + gamma * (1 - terminated) * Q'(s', mu'(s'))`` wi
 observation: time limits and buffer horizons are truncations and bootstrap (Pardo et al. 2018); only
 terminations cut the bootstrap. The TD errors ``y - Q(s, a)`` of the visited states are their
 priorities in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
-step from a buffered state is written back as that state's new priority (`starts.refresh_priorities`;
-the critic's, from the rollout's own transitions, before this iteration's updates, as PPO's value
-net); the episodic buffer lives in the restarter and needs nothing from the agent (paper 5.1.1).
+step from a buffered state, computed like the others from the rollout before this iteration's
+updates, is written back as that state's new priority (`starts.refresh_priorities`); the episodic
+buffer lives in the restarter and needs nothing from the agent (paper 5.1.1).
 
 **Schedule.** One iteration collects `steps_per_update` steps from each of `num_envs` envs with the
 perturbed actors, adds them to the replay buffer (a uniform `buffers.flat` FIFO on device), then

@@ -12,7 +12,6 @@ of 8 that keeps at least 42 with probability 0.95 under the rate's uncertainty a
 """
 import argparse
 import os
-import sys
 import time
 
 from mjx_starts import runtime

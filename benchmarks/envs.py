@@ -1,14 +1,16 @@
 """Env throughput: env steps/s with uniform-random actions inside ``jit(lax.scan)``, per env count.
 
-Compares our FetchReach and Thrower with Brax's MJX halfcheetah in the same run, and with native
-MuJoCo (C, one CPU core, ``mj_step`` × the env's substeps with random ``ctrl``) on the same model.
-Native numbers are physics only (the env's own logic is not replicated), stepped from a Python loop
-(``mujoco.rollout`` measured slower here for these small models because it records every state).
+Compares our FetchReach, FetchReachJoints and Thrower with Brax's MJX halfcheetah in the same run, and
+with native MuJoCo (C, one CPU core, ``mj_step`` × the env's substeps with random ``ctrl``) on the
+same model. Native numbers are physics only (the env's own logic is not replicated), stepped from a
+Python loop (``mujoco.rollout`` measured slower here for these small models because it records every
+state).
 
     python benchmarks/envs.py                          # 1 and 64 envs (the CPU default)
     python benchmarks/envs.py --num-envs 1,64,4096     # the GPU table
     python benchmarks/envs.py --envs thrower --steps 200
     python benchmarks/envs.py --rates                  # random/zero-policy success rates, no timing
+    python benchmarks/envs.py --rates --envs fetch_reach_joints
 
 Time per call is the best of ``--repeats`` runs of ``--steps`` steps after one compile run.
 """
@@ -18,6 +20,9 @@ import argparse
 import os
 import sys
 import time
+
+# The repo root before this folder, so that `import envs` finds the env package, not this script.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from mjx_starts import runtime  # noqa: E402
 
@@ -87,10 +92,10 @@ def brax_substeps(env) -> int:
   return int(getattr(env, "_n_frames", getattr(env, "n_substeps", 1)))
 
 
-def success_rates(num_episodes: int, chunk: int = 512) -> None:
-  """Random- and zero-policy episode success rates (FetchReach: success at the last of 50 steps;
-  Thrower: a goal hit within 100 steps)."""
-  for name in ("fetch_reach", "thrower"):
+def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
+  """Random- and zero-policy episode success rates (FetchReach, FetchReachJoints: success at the last
+  of 50 steps; Thrower: a goal hit within 100 steps)."""
+  for name in names:
     env = make_env(name)
     T = env.episode_length
 
@@ -106,18 +111,18 @@ def success_rates(num_episodes: int, chunk: int = 512) -> None:
         return (s, hits + s.metrics["success"]), ()
 
       (s, hits), _ = jax.lax.scan(body, (s, jnp.zeros(chunk)), jax.random.split(k1, T))
-      return s.metrics["success"].sum() if name == "fetch_reach" else hits.sum()
+      return hits.sum() if name == "thrower" else s.metrics["success"].sum()
 
     for policy, scale in (("random", 1.0), ("zero", 0.0)):
       n_chunks = max(1, num_episodes // chunk)
       total = sum(float(run(jax.random.PRNGKey(1000 + c), scale)) for c in range(n_chunks))
       n = n_chunks * chunk
-      print(f"{name:12s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})", flush=True)
+      print(f"{name:18s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})", flush=True)
 
 
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  p.add_argument("--envs", default="fetch_reach,thrower,halfcheetah")
+  p.add_argument("--envs", default="fetch_reach,fetch_reach_joints,thrower,halfcheetah")
   p.add_argument("--num-envs", default="1,64", help="comma-separated env counts, e.g. 1,64,4096")
   p.add_argument("--steps", type=int, default=100, help="scan length per timed call")
   p.add_argument("--repeats", type=int, default=3)
@@ -127,7 +132,7 @@ def main(argv=None) -> int:
   args = p.parse_args(argv)
 
   if args.rates:
-    success_rates(args.episodes)
+    success_rates([n for n in args.envs.split(",") if n != "halfcheetah"], args.episodes)
     return 0
 
   counts = [int(c) for c in args.num_envs.split(",")]
@@ -136,12 +141,12 @@ def main(argv=None) -> int:
   print(f"# jax {jax.__version__} on {dev.platform} ({dev.device_kind}), mujoco {mujoco.__version__}, "
         f"{os.cpu_count()} CPU cores; XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}")
   print(f"# env steps/s, uniform-random actions, jit(lax.scan) of {args.steps} steps, best of {args.repeats}")
-  header = f"{'env':12s} {'substeps':>8s} " + " ".join(f"{f'{n} envs':>12s}" for n in counts)
+  header = f"{'env':18s} {'substeps':>8s} " + " ".join(f"{f'{n} envs':>12s}" for n in counts)
   header += f" {'native 1 core':>14s}" if not args.no_native else ""
   print(header)
   for name in names:
     env = make_env(name)
-    row = f"{name:12s} {brax_substeps(env):8d} "
+    row = f"{name:18s} {brax_substeps(env):8d} "
     for n in counts:
       sps, _ = mjx_steps_per_s(env, n, args.steps, args.repeats)
       row += f" {sps:12,.0f}"

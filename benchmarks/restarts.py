@@ -9,7 +9,10 @@ import os
 import sys
 import time
 
-from mjx_starts import runtime
+# The repo root before this folder, so that `import envs` finds the env package, not benchmarks/envs.py.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from mjx_starts import runtime  # noqa: E402
 
 runtime.configure()
 

@@ -12,6 +12,7 @@ _REGISTRY = {
     "point_mass": ("envs.point_mass", "PointMass", 50, {}),
     "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
     "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
+    "fetch_reach_joints": ("envs.fetch_reach_joints", "FetchReachJoints", 50, {}),
     "thrower": ("envs.thrower", "Thrower", 100, {}),
 }
 _BRAX = {"halfcheetah": 1000, "walker2d": 1000, "humanoid": 1000, "hopper": 1000, "ant": 1000}

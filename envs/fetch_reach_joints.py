@@ -1,0 +1,149 @@
+"""FetchReachJoints: FetchReach (paper 5.1.1) with joint-space control of 4 arm joints.
+
+The paper's agent "control[s] its 4 controllable joints in order to move the gripper to a target
+position". This env is that reading: the action moves the shoulder pan, shoulder lift, elbow flex
+and wrist flex joints of a Fetch-like arm, so the agent must learn the arm's (nonlinear, redundant)
+kinematics, where ``fetch_reach`` hands it a Cartesian gripper. It exists because PPO solves
+``fetch_reach`` within ~90k steps, too fast for a start buffer to show a gain (README,
+"Environments").
+
+Task: move the gripper to a goal drawn as the gripper position of a random joint configuration,
+``q_goal = clip(q_start + U(-goal_range, goal_range)^4, joint ranges)``, so every goal is reachable.
+The start is never solved: a goal within ``distance_threshold`` of the start gripper is redrawn (first
+unsolved of ``num_goal_draws`` draws; if all are solved, p < 1e-30 at the defaults, a fixed far
+configuration's gripper position). Reward −1 for every step that ends with the gripper farther than
+0.05 from the goal, 0 otherwise; no terminal states (``done`` is always 0); the 50-step time limit is
+``episode_length``, enforced by the restarts wrapper, not here.
+
+Physics (``fetch_reach_joints.xml``): 4 hinges on position servos (the real arm's link lengths and
+joint ranges, roll joints frozen), no contacts, no constraints, gravity off, 4 Euler substeps of
+10 ms per 40 ms env step. The servos reach ~83 % of a commanded joint step within one env step.
+
+Action ``[4]`` in [−1, 1]: joint-position deltas. ``a * action_scale`` rad (default 0.05) is added
+to the *current* joint positions to form the servo targets, clipped to the joint ranges (the analogue
+of Gym adding the scaled action to the gripper position). At the start pose one step moves the
+gripper by up to ~4 cm (shoulder lift) and ~1.5 cm (wrist flex).
+
+Observation ``[14]`` (float32): joint positions (4), joint velocities (4), gripper position (3,
+world frame), goal (3). The gripper position, as in ``fetch_reach``, is MJX's ``site_xpos`` after
+the step, i.e. from the forward pass of the last substep (10 ms behind ``qpos``); reward and
+``success`` use the same value.
+
+``state.info``: ``goal [3]``. ``state.metrics``: ``success`` (1.0 when the gripper is within 0.05
+of the goal after this step; episode success = its value at the last step), ``distance``.
+
+Measured over 4096 episodes (``python benchmarks/envs.py --rates``) and speed: see
+``benchmarks/README.md``, "Environments".
+"""
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+_XML = os.path.join(os.path.dirname(__file__), "fetch_reach_joints.xml")
+# Added to the start pose to make the fallback goal (0.41 m from the start gripper).
+_FALLBACK_OFFSET = (0.4, -0.4, 0.4, 0.0)
+
+
+class FetchReachJoints(Env):
+  """Reach a random reachable 3-D goal by moving 4 arm joints; sparse −1/0 reward (paper 5.1.1)."""
+
+  episode_length = 50
+
+  def __init__(
+    self,
+    n_substeps: int = 4,
+    action_scale: float = 0.05,
+    goal_range: float = 0.4,
+    distance_threshold: float = 0.05,
+    num_goal_draws: int = 8,
+  ):
+    self.mj_model = mujoco.MjModel.from_xml_path(_XML)
+    self.sys = mjx.put_model(self.mj_model)
+    self.n_substeps = n_substeps
+    self.action_scale = action_scale
+    self.goal_range = goal_range
+    self.distance_threshold = distance_threshold
+    self.num_goal_draws = num_goal_draws
+    self.dt = float(self.mj_model.opt.timestep) * n_substeps
+    self._grip_site = self.mj_model.site("grip").id
+    key = self.mj_model.key("start")
+    self.q_start = jnp.asarray(key.qpos, jnp.float32)
+    self._lo = jnp.asarray(self.mj_model.actuator_ctrlrange[:, 0], jnp.float32)
+    self._hi = jnp.asarray(self.mj_model.actuator_ctrlrange[:, 1], jnp.float32)
+    fallback_q = np.clip(key.qpos + np.asarray(_FALLBACK_OFFSET), self._lo, self._hi)
+    self._fallback_goal = jnp.asarray(self.gripper_position(fallback_q), jnp.float32)
+
+  def gripper_position(self, qpos) -> np.ndarray:
+    """The gripper site's world position at joint positions ``qpos [4]`` (native MuJoCo, no JAX)."""
+    data = mujoco.MjData(self.mj_model)
+    data.qpos[:] = np.asarray(qpos, np.float64)
+    mujoco.mj_kinematics(self.mj_model, data)
+    return data.site_xpos[self._grip_site].copy()
+
+  # --- brax.envs.base.Env
+  @property
+  def observation_size(self) -> int:
+    return 14
+
+  @property
+  def action_size(self) -> int:
+    return 4
+
+  @property
+  def backend(self) -> str:
+    return "mjx"
+
+  def reset(self, rng: jax.Array) -> State:
+    """Fixed initial pose (the ``start`` keyframe); goal of a random joint configuration, never solved."""
+    data = mjx.make_data(self.sys)
+    data = data.replace(qpos=self.q_start, ctrl=self.q_start)
+    data = mjx.forward(self.sys, data)
+    grip = data.site_xpos[self._grip_site]
+    goal = self._sample_goal(rng, data, grip)
+    data = data.replace(mocap_pos=data.mocap_pos.at[0].set(goal))
+    dist = jnp.linalg.norm(grip - goal)
+    zero = jnp.zeros((), jnp.float32)
+    metrics = {"success": (dist <= self.distance_threshold).astype(jnp.float32), "distance": dist}
+    return State(data, self._obs(data, goal), zero, zero, metrics, {"goal": goal})
+
+  def step(self, state: State, action: jax.Array) -> State:
+    data = state.pipeline_state
+    goal = state.info["goal"]
+    action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
+    target = jnp.clip(data.qpos + self.action_scale * action, self._lo, self._hi)
+    data = data.replace(ctrl=target)
+    data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
+    dist = jnp.linalg.norm(data.site_xpos[self._grip_site] - goal).astype(jnp.float32)
+    success = (dist <= self.distance_threshold).astype(jnp.float32)
+    return state.replace(
+      pipeline_state=data,
+      obs=self._obs(data, goal),
+      reward=success - 1.0,
+      done=jnp.zeros((), jnp.float32),
+      metrics={"success": success, "distance": dist},
+    )
+
+  # --- helpers
+  def goal_joint_draws(self, rng: jax.Array) -> jax.Array:
+    """The ``[num_goal_draws, 4]`` joint configurations whose gripper positions are the goal candidates."""
+    offsets = jax.random.uniform(rng, (self.num_goal_draws, 4), jnp.float32, -self.goal_range, self.goal_range)
+    return jnp.clip(self.q_start + offsets, self._lo, self._hi)
+
+  def _sample_goal(self, rng: jax.Array, data: mjx.Data, grip: jax.Array) -> jax.Array:
+    """Gripper position of the first of ``num_goal_draws`` random joint configurations that is not
+    solved at the start; the fallback goal if all are. Branch-free, vmap-safe."""
+    qs = self.goal_joint_draws(rng)
+    goals = jax.vmap(lambda q: mjx.kinematics(self.sys, data.replace(qpos=q)).site_xpos[self._grip_site])(qs)
+    ok = jnp.linalg.norm(goals - grip, axis=-1) > self.distance_threshold
+    goal = jnp.where(jnp.any(ok), goals[jnp.argmax(ok)], self._fallback_goal)
+    return goal.astype(jnp.float32)
+
+  def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:
+    return jnp.concatenate([data.qpos, data.qvel, data.site_xpos[self._grip_site], goal]).astype(jnp.float32)

@@ -1,7 +1,6 @@
 # Paper Figure 2 left on FetchReachJoints (4-joint control; PPO, 10 seeds): episodic buffer at ratios
-# 10/20/40/60 %, swept in one
-# vmapped program with the seeds. Main capacity 100, sub capacity 10, buffered starts after 10,000
-# training steps (paper 5.1).
+# 10/20/40/60 %, swept in one vmapped program with the seeds. Main capacity 100, sub capacity 10,
+# buffered starts after 10,000 training steps (paper 5.1).
 # PPO as paper 5.1: lr 1e-4, clip 0.2, GAE 0.95, gamma 0.99, 2x64 tanh nets, partial-episode bootstrapping.
 # Rollouts of 2,000 steps (20 envs x 100 steps: two full 50-step episodes per env), 10 epochs of 40
 # minibatches of 50 (Baselines: 2,048 steps, 32 minibatches of 64; 2,000 makes the 10/20/40/60 % slot

@@ -10,7 +10,7 @@ kinematics, where ``fetch_reach`` hands it a Cartesian gripper. It exists becaus
 Task: move the gripper to a goal drawn as the gripper position of a random joint configuration,
 ``q_goal = clip(q_start + U(-goal_range, goal_range)^4, joint ranges)``, so every goal is reachable.
 The start is never solved: a goal within ``distance_threshold`` of the start gripper is redrawn (first
-unsolved of ``num_goal_draws`` draws; if all are solved, p < 1e-30 at the defaults, a fixed far
+unsolved of ``num_goal_draws`` draws; if all are solved, p ~ 1e-16 at the defaults, a fixed far
 configuration's gripper position). Reward −1 for every step that ends with the gripper farther than
 0.05 from the goal, 0 otherwise; no terminal states (``done`` is always 0); the 50-step time limit is
 ``episode_length``, enforced by the restarts wrapper, not here.
@@ -19,10 +19,17 @@ Physics (``fetch_reach_joints.xml``): 4 hinges on position servos (the real arm'
 joint ranges, roll joints frozen), no contacts, no constraints, gravity off, 4 Euler substeps of
 10 ms per 40 ms env step. The servos reach ~83 % of a commanded joint step within one env step.
 
-Action ``[4]`` in [−1, 1]: joint-position deltas. ``a * action_scale`` rad (default 0.05) is added
+Action ``[4]`` in [−1, 1]: joint-position deltas. ``a * action_scale`` rad (default 0.1) is added
 to the *current* joint positions to form the servo targets, clipped to the joint ranges (the analogue
-of Gym adding the scaled action to the gripper position). At the start pose one step moves the
-gripper by up to ~4 cm (shoulder lift) and ~1.5 cm (wrist flex).
+of Gym adding the scaled action to the gripper position). At the start pose a full step of one joint
+moves the gripper by up to ~8 cm (shoulder lift) and ~3 cm (wrist flex).
+
+Defaults (``goal_range`` 0.4 rad, ``action_scale`` 0.1): goals lie 0.24 m from the start gripper on
+average (``fetch_reach``: 0.15 m). A uniform-random policy ends 0.56 % of episodes at the goal
+(23/4096, ``python benchmarks/envs.py --rates --envs fetch_reach_joints``; ``fetch_reach``: 0.51 %)
+and touches the goal region in ~11 % of them (``fetch_reach``: ~15 %); the zero policy never
+succeeds. ``action_scale`` 0.05 gave 0.9 % at the last step but only ~7 % touches; ``goal_range``
+0.6 gave 0.32 % and ~2.7 % touches (2048-4096 episodes each).
 
 Observation ``[14]`` (float32): joint positions (4), joint velocities (4), gripper position (3,
 world frame), goal (3). The gripper position, as in ``fetch_reach``, is MJX's ``site_xpos`` after
@@ -32,8 +39,9 @@ the step, i.e. from the forward pass of the last substep (10 ms behind ``qpos``)
 ``state.info``: ``goal [3]``. ``state.metrics``: ``success`` (1.0 when the gripper is within 0.05
 of the goal after this step; episode success = its value at the last step), ``distance``.
 
-Measured over 4096 episodes (``python benchmarks/envs.py --rates``) and speed: see
-``benchmarks/README.md``, "Environments".
+Speed: ~18,000 env steps/s at 64 envs on 2 shared CPU cores (``fetch_reach``: ~40,000 in the same
+run); see ``benchmarks/README.md``, "Environments". Learning (PPO, paper protocol): README,
+"Environments".
 """
 from __future__ import annotations
 
@@ -47,7 +55,7 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 _XML = os.path.join(os.path.dirname(__file__), "fetch_reach_joints.xml")
-# Added to the start pose to make the fallback goal (0.41 m from the start gripper).
+# Added to the start pose to make the fallback goal (0.24 m from the start gripper).
 _FALLBACK_OFFSET = (0.4, -0.4, 0.4, 0.0)
 
 
@@ -59,7 +67,7 @@ class FetchReachJoints(Env):
   def __init__(
     self,
     n_substeps: int = 4,
-    action_scale: float = 0.05,
+    action_scale: float = 0.1,
     goal_range: float = 0.4,
     distance_threshold: float = 0.05,
     num_goal_draws: int = 8,

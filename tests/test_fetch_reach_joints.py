@@ -110,7 +110,7 @@ def test_goals_are_reached_by_moving_the_joints_to_their_configuration(env, fns)
   assert success[-1].min() == 1.0  # every goal reached and held
 
 
-def test_goal_fallback_is_not_solved_and_reachable():
+def test_goal_fallback_is_not_solved():
   env = FetchReachJoints(goal_range=1e-3)  # every draw is within the threshold
   s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 16))
   goal = np.asarray(s.info["goal"])

@@ -5,11 +5,9 @@ nearest 0.1 that the env count realises (6 of 64 slots) and horizon 10 (buffer s
   python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200]
 """
 import argparse
-import os
-import sys
 import time
 
-from mjx_starts import runtime
+from mjx_starts import runtime  # noqa: E402
 
 runtime.configure()
 

@@ -60,11 +60,42 @@ class PPO:
   clip_eps: float = _field(0.2, low=0.0)
   entropy_coef: float = _field(0.0, low=0.0)
   value_coef: float = _field(0.5, low=0.0)
-  max_grad_norm: float = _field(0.5, low=0.0)
-  hidden: tuple = _field((64, 64))
-  init_log_std: float = _field(0.0)
+  max_grad_norm: Optional[float] = _field(0.5, low=0.0, doc="clip gradients to this global norm (null: no clipping)")
+  adam_eps: float = _field(1e-5, low=0.0)
+  hidden: tuple = _field((64, 64), doc="hidden layers of the policy and value nets, unless set apart below")
+  policy_hidden: Optional[tuple] = _field(None, doc="policy MLP hidden layers (null: hidden)")
+  value_hidden: Optional[tuple] = _field(None, doc="value MLP hidden layers (null: hidden)")
+  activation: str = _field("tanh", choices=("tanh", "swish", "relu"))
+  kernel_init: str = _field("orthogonal", choices=("orthogonal", "lecun_uniform"))
+  distribution: str = _field("gaussian", choices=("gaussian", "tanh_normal"),
+                             doc="gaussian: clipped normal, free state-independent log-std (Baselines); "
+                                 "tanh_normal: tanh-squashed normal, scale softplus(net) + 0.001 (Brax)")
+  init_log_std: float = _field(0.0, doc="gaussian only")
   normalize_obs: bool = _field(True)
+  obs_stats_update: str = _field("after", choices=("after", "before"),
+                                 doc="fold a rollout's observations into the statistics after the update, "
+                                     "or before it (Brax)")
+  reward_scaling: float = _field(1.0, low=0.0)
+  normalize_advantage: bool = _field(True, doc="per minibatch")
+  gae_segment: Optional[int] = _field(None, low=1, doc="GAE over segments of this many steps, each "
+                                      "bootstrapped at its end (null: the whole unroll; Brax: its unroll_length)")
+  truncation: str = _field("bootstrap", choices=("bootstrap", "mask"),
+                           doc="bootstrap: a truncated step's TD target uses V(true final obs); "
+                               "mask: its TD error is zeroed (Brax)")
+  advantage: str = _field("gae", choices=("gae", "td_lambda"),
+                          doc="gae: GAE(lambda); td_lambda: r + gamma * G_lambda(s') - V(s) (Brax)")
+  recompute_advantages: bool = _field(False, doc="recompute advantages and targets with the current value "
+                                      "net in every minibatch, minibatches of whole segments (Brax)")
   deterministic_eval: bool = _field(True, doc="evaluate with the mean action (false: sample)")
+
+  def __post_init__(self):
+    if self.gae_segment is not None and self.unroll_length % self.gae_segment:
+      raise ConfigError(f"ppo.gae_segment: got {self.gae_segment}; allowed: a divisor of ppo.unroll_length "
+                        f"({self.unroll_length})")
+    for name in ("hidden", "policy_hidden", "value_hidden"):
+      v = getattr(self, name)
+      if v is not None and not all(isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in v):
+        raise ConfigError(f"ppo.{name}: got {list(v)!r}; allowed: a list of positive integers")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Flax networks of the agents: MLPs, PPO's Gaussian policy and value net, DDPG's actor and critic."""
+"""Flax networks of the agents: MLPs, PPO's policies and value net, DDPG's actor and critic."""
 from __future__ import annotations
 
 from typing import Sequence
@@ -7,54 +7,86 @@ import flax.linen as nn
 import jax.numpy as jnp
 
 
+ACTIVATIONS = ("tanh", "swish", "relu")
+KERNEL_INITS = ("orthogonal", "lecun_uniform")
+
+
 class MLP(nn.Module):
-  """`hidden` dense layers with `activation` (optionally layer-normed), then a linear output layer."""
+  """`hidden` dense layers with `activation` (optionally layer-normed), then a linear output layer.
+
+  `kernel_init` ``orthogonal``: orthogonal weights, gain sqrt(2) in the hidden layers and `out_scale`
+  in the output layer (Baselines); ``lecun_uniform``: LeCun-uniform everywhere (Brax), `out_scale`
+  unused.
+  """
 
   hidden: Sequence[int]
   out: int
   activation: str = "tanh"
   layer_norm: bool = False
   out_scale: float = 1.0
+  kernel_init: str = "orthogonal"
 
   @nn.compact
   def __call__(self, x):
     act = getattr(nn, self.activation)
+    if self.kernel_init == "orthogonal":
+      hidden_init, out_init = nn.initializers.orthogonal(jnp.sqrt(2.0)), nn.initializers.orthogonal(self.out_scale)
+    else:
+      hidden_init = out_init = nn.initializers.lecun_uniform()
     for h in self.hidden:
-      x = nn.Dense(h, kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)))(x)
+      x = nn.Dense(h, kernel_init=hidden_init)(x)
       if self.layer_norm:
         x = nn.LayerNorm()(x)
       x = act(x)
-    return nn.Dense(self.out, kernel_init=nn.initializers.orthogonal(self.out_scale))(x)
+    return nn.Dense(self.out, kernel_init=out_init)(x)
 
 
 class GaussianPolicy(nn.Module):
-  """Mean from an MLP, log standard deviation a free parameter (state-independent), as Baselines' PPO."""
+  """Mean from an MLP, log standard deviation a free parameter (state-independent), as Baselines' PPO.
+
+  Returns (loc, scale), both [..., action_size].
+  """
 
   hidden: Sequence[int]
   action_size: int
   init_log_std: float = 0.0
+  activation: str = "tanh"
+  kernel_init: str = "orthogonal"
 
   @nn.compact
   def __call__(self, obs):
-    mean = MLP(self.hidden, self.action_size, out_scale=0.01)(obs)
+    mean = MLP(self.hidden, self.action_size, self.activation, out_scale=0.01, kernel_init=self.kernel_init)(obs)
     log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
-    return mean, jnp.broadcast_to(log_std, mean.shape)
+    return mean, jnp.broadcast_to(jnp.exp(log_std), mean.shape)
+
+
+class StateDependentPolicy(nn.Module):
+  """Loc and scale both from one MLP, ``scale = softplus(raw) + min_std`` (Brax PPO's policy head).
+
+  Returns (loc, scale), both [..., action_size].
+  """
+
+  hidden: Sequence[int]
+  action_size: int
+  activation: str = "swish"
+  kernel_init: str = "lecun_uniform"
+  min_std: float = 1e-3
+
+  @nn.compact
+  def __call__(self, obs):
+    out = MLP(self.hidden, 2 * self.action_size, self.activation, out_scale=0.01, kernel_init=self.kernel_init)(obs)
+    loc, raw_scale = jnp.split(out, 2, axis=-1)
+    return loc, nn.softplus(raw_scale) + self.min_std
 
 
 class Value(nn.Module):
   hidden: Sequence[int]
+  activation: str = "tanh"
+  kernel_init: str = "orthogonal"
 
   @nn.compact
   def __call__(self, obs):
-    return MLP(self.hidden, 1, out_scale=1.0)(obs)[..., 0]
-
-
-def gaussian_log_prob(x, mean, log_std):
-  return jnp.sum(-0.5 * ((x - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
-
-
-def gaussian_entropy(log_std):
-  return jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e), axis=-1)
+    return MLP(self.hidden, 1, self.activation, out_scale=1.0, kernel_init=self.kernel_init)(obs)[..., 0]
 
 
 class Actor(nn.Module):

@@ -6,6 +6,12 @@ observation; only terminations cut the bootstrap. The state-value TD errors of t
 ``delta = r + gamma * (1 - terminated) * V(s') - V(s)``, are also the priorities of the visited
 states in a TD-prioritized flat start buffer (paper 4.3.1).
 
+Two families of settings share this file (see `mjx_starts.config.PPO`): the paper's Baselines-style
+PPO (2 x 64 tanh nets, a clipped Gaussian with a free log-std, advantages computed once per rollout)
+and Brax PPO's (4 x 32 / 5 x 256 swish nets, a tanh-squashed normal with a state-dependent scale,
+observation statistics updated before the update, GAE over 20-step segments recomputed with the
+current value net in every minibatch, truncated TD errors masked, no gradient clipping).
+
 `make(cfg, env)` returns a `PPO` namespace of pure functions:
 ``init(key) -> TrainState``, ``chunk(state) -> (state, metrics)`` (`iters_per_chunk` iterations, then
 an evaluation from the original starts), and ``train(key) -> (state, metrics)`` (every chunk in one
@@ -21,9 +27,9 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import evaluate, normalize, rollout, starts
+from mjx_starts import distributions, evaluate, normalize, rollout, starts
 from mjx_starts.config import Config
-from mjx_starts.networks import GaussianPolicy, Value, gaussian_entropy, gaussian_log_prob
+from mjx_starts.networks import GaussianPolicy, StateDependentPolicy, Value
 
 
 @chex.dataclass(frozen=True)
@@ -38,21 +44,29 @@ class TrainState:
   ratio: jax.Array     # start ratio (traced, so sweeps can vmap over it)
 
 
-def gae(reward, terminated, done, v, v_next, gamma, lam):
-  """TD errors, GAE advantages and value targets over a rollout [L, N], with partial-episode bootstrapping.
+def gae(reward, terminated, done, v, v_next, gamma, lam, truncated=None, advantage="gae"):
+  """TD errors, advantages and value targets over a rollout [L, N], with partial-episode bootstrapping.
 
   `v_next` is V of the true next observation (the final one at an episode's end). Terminations cut
   the bootstrap; truncations (time limits, buffer horizons) keep it. Any episode end (`done`) cuts
-  the advantage recursion, since the next row belongs to a new episode.
+  the advantage recursion, since the next row belongs to a new episode; so does the last row, which
+  bootstraps from its `v_next`.
+
+  With `truncated` given, the TD errors of truncated steps are zeroed instead (Brax's rule, made for
+  rollouts that lose the final observation). `advantage` ``gae`` is GAE(lambda); ``td_lambda`` is
+  ``r + gamma * G_lambda(s') - V(s)``, the one-step error against the next state's lambda-return
+  (Brax's advantage). The target is the lambda-return either way. The returned TD errors are the
+  unmasked ones (the priorities of a flat start buffer).
   """
   delta = reward + gamma * (1.0 - terminated) * v_next - v
+  masked = delta if truncated is None else delta * (1.0 - truncated)
 
   def back(acc, x):
     d, end = x
-    acc = d + gamma * lam * (1.0 - end) * acc
-    return acc, acc
-  _, adv = jax.lax.scan(back, jnp.zeros_like(delta[0]), (delta, done), reverse=True)
-  return delta, adv, adv + v
+    lam_adv = d + gamma * lam * (1.0 - end) * acc
+    return lam_adv, (lam_adv, d + gamma * (1.0 - end) * acc)
+  _, (lam_adv, td_adv) = jax.lax.scan(back, jnp.zeros_like(delta[0]), (masked, done), reverse=True)
+  return delta, (lam_adv if advantage == "gae" else td_adv), lam_adv + v
 
 
 class PPO(NamedTuple):
@@ -69,13 +83,24 @@ class PPO(NamedTuple):
 def make(cfg: Config, env) -> PPO:
   p = cfg.ppo
   restarter, buffer = starts.make(cfg.starts, env, p.num_envs)
-  policy = GaussianPolicy(p.hidden, env.action_size, p.init_log_std)
-  value = Value(p.hidden)
-  optimizer = optax.chain(optax.clip_by_global_norm(p.max_grad_norm), optax.adam(p.learning_rate, eps=1e-5))
+  dist = distributions.get(p.distribution)
+  policy_hidden = p.hidden if p.policy_hidden is None else p.policy_hidden
+  value_hidden = p.hidden if p.value_hidden is None else p.value_hidden
+  if p.distribution == "gaussian":
+    policy = GaussianPolicy(policy_hidden, env.action_size, p.init_log_std, p.activation, p.kernel_init)
+  else:
+    policy = StateDependentPolicy(policy_hidden, env.action_size, p.activation, p.kernel_init)
+  value = Value(value_hidden, p.activation, p.kernel_init)
+  clip = [] if p.max_grad_norm is None else [optax.clip_by_global_norm(p.max_grad_norm)]
+  optimizer = optax.chain(*clip, optax.adam(p.learning_rate, eps=p.adam_eps))
   steps_per_iter = p.num_envs * p.unroll_length
   batch = steps_per_iter
-  if batch % p.num_minibatches:
-    raise ValueError(f"ppo.num_minibatches: {p.num_minibatches} must divide num_envs * unroll_length = {batch}")
+  seg = p.unroll_length if p.gae_segment is None else p.gae_segment
+  num_segments = p.num_envs * (p.unroll_length // seg)
+  units = num_segments if p.recompute_advantages else batch  # what minibatches are drawn from
+  if units % p.num_minibatches:
+    what = "num_envs * unroll_length / gae_segment" if p.recompute_advantages else "num_envs * unroll_length"
+    raise ValueError(f"ppo.num_minibatches: {p.num_minibatches} must divide {what} = {units}")
   iters_per_chunk = max(1, cfg.eval.every // steps_per_iter)
   num_chunks = max(1, -(-cfg.total_steps // (steps_per_iter * iters_per_chunk)))
 
@@ -83,10 +108,10 @@ def make(cfg: Config, env) -> PPO:
     return normalize.apply(stats, obs, p.normalize_obs)
 
   def act(params, stats, obs, key, deterministic=False):
-    mean, log_std = policy.apply(params["policy"], norm(stats, obs))
+    loc, scale = policy.apply(params["policy"], norm(stats, obs))
     if deterministic:
-      return jnp.clip(mean, -1.0, 1.0)
-    return jnp.clip(mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape), -1.0, 1.0)
+      return dist.mode(loc)
+    return dist.squash(dist.sample(loc, scale, key))
 
   def init(key, ratio=None) -> TrainState:
     k_pi, k_v, k_env, k_next = jax.random.split(key, 4)
@@ -97,18 +122,42 @@ def make(cfg: Config, env) -> PPO:
                       restarts=restarter.init(k_env, buf), buffer=buf, key=k_next, steps=jnp.zeros((), jnp.int32),
                       ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32))
 
+  def segments(x):
+    """[L, N, ...] -> [seg, L / seg * N, ...]: each column one segment of consecutive steps of one env."""
+    x = x.reshape((p.unroll_length // seg, seg) + x.shape[1:])
+    return jnp.swapaxes(x, 0, 1).reshape((seg, num_segments) + x.shape[3:])
+
+  def unsegment(x):
+    x = x.reshape((seg, p.unroll_length // seg, p.num_envs) + x.shape[2:])
+    return jnp.swapaxes(x, 0, 1).reshape((p.unroll_length, p.num_envs) + x.shape[3:])
+
+  def advantages(d, v, v_next):
+    """(delta, adv, target) of segment-shaped data d [seg, M] with values v, v_next [seg, M]."""
+    return gae(p.reward_scaling * d["reward"], d["terminated"], d["done"], v, v_next, p.gamma, p.gae_lambda,
+               truncated=d["truncated"] if p.truncation == "mask" else None, advantage=p.advantage)
+
   # --- the loss -----------------------------------------------------------------------------------
-  def loss_fn(params, mb):
-    mean, log_std = policy.apply(params["policy"], mb["obs"])
-    logp = gaussian_log_prob(mb["raw_action"], mean, log_std)
-    ratio = jnp.exp(logp - mb["logp"])
-    adv = (mb["adv"] - mb["adv"].mean()) / (mb["adv"].std() + 1e-8)
-    pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - p.clip_eps, 1 + p.clip_eps) * adv).mean()
+  def loss_fn(params, mb, key):
+    loc, scale = policy.apply(params["policy"], mb["obs"])
     v = value.apply(params["value"], mb["obs"])
-    v_loss = 0.5 * jnp.square(v - mb["target"]).mean()
-    entropy = gaussian_entropy(log_std).mean()
+    if p.recompute_advantages:  # mb holds whole segments [seg, m]
+      if p.truncation == "mask":  # V(s') matters only where no episode ended: it is the next row's V
+        v_last = value.apply(params["value"], mb["next_obs"][-1:])
+        v_next = jnp.concatenate([v[1:], v_last], axis=0)
+      else:
+        v_next = value.apply(params["value"], mb["next_obs"])
+      _, adv, target = jax.lax.stop_gradient(advantages(mb, v, v_next))
+    else:
+      adv, target = mb["adv"], mb["target"]
+    logp = dist.log_prob(loc, scale, mb["raw_action"])
+    ratio = jnp.exp(logp - mb["logp"])
+    if p.normalize_advantage:
+      adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - p.clip_eps, 1 + p.clip_eps) * adv).mean()
+    v_loss = 0.5 * jnp.square(v - target).mean()
+    entropy = dist.entropy(loc, scale, key).mean()
     total = pg + p.value_coef * v_loss - p.entropy_coef * entropy
-    return total, {"policy_loss": pg, "value_loss": v_loss, "entropy": entropy,
+    return total, {"policy_loss": pg, "value_loss": v_loss, "entropy": entropy, "policy_scale": scale.mean(),
                    "approx_kl": (mb["logp"] - logp).mean(), "clip_frac": (jnp.abs(ratio - 1) > p.clip_eps).mean()}
 
   # --- one iteration: rollout, buffer insert, update ------------------------------------------------
@@ -117,37 +166,45 @@ def make(cfg: Config, env) -> PPO:
     stats, params = ts.obs_stats, ts.params
 
     def act_raw(obs, k):
-      nobs = norm(stats, obs)
-      mean, log_std = policy.apply(params["policy"], nobs)
-      raw = mean + jnp.exp(log_std) * jax.random.normal(k, mean.shape)
-      return jnp.clip(raw, -1.0, 1.0), {"raw_action": raw, "logp": gaussian_log_prob(raw, mean, log_std)}
+      loc, scale = policy.apply(params["policy"], norm(stats, obs))
+      raw = dist.sample(loc, scale, k)
+      return dist.squash(raw), {"raw_action": raw, "logp": dist.log_prob(loc, scale, raw)}
 
     rs, buf, steps, tr = rollout.collect(restarter, act_raw, ts.restarts, ts.buffer, ts.steps, ts.ratio,
                                          k_roll, p.unroll_length)
-    obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
-    v = value.apply(params["value"], obs)
-    v_next = value.apply(params["value"], next_obs)
-    delta, adv, target = gae(tr["reward"], tr["terminated"], tr["done"], v, v_next, p.gamma, p.gae_lambda)
-    buf = starts.feed_flat(cfg.starts, buffer, buf, tr, delta)
+    if p.normalize_obs and p.obs_stats_update == "before":
+      stats = normalize.update(stats, tr["obs"])
+    d = {k: tr[k] for k in ("reward", "terminated", "truncated", "done")}
+    d.update(obs=norm(stats, tr["obs"]), next_obs=norm(stats, tr["next_obs"]), **tr["aux"])
+    d = jax.tree.map(segments, d)
+    delta, adv, target = advantages(d, value.apply(params["value"], d["obs"]), value.apply(params["value"], d["next_obs"]))
+    buf = starts.feed_flat(cfg.starts, buffer, buf, tr, unsegment(delta))
 
-    data = {"obs": obs, "raw_action": tr["aux"]["raw_action"], "logp": tr["aux"]["logp"], "adv": adv,
-            "target": target}
-    data = jax.tree.map(lambda x: x.reshape((batch,) + x.shape[2:]), data)
+    if p.recompute_advantages:  # minibatches of whole segments: [M, seg, ...]
+      data = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), d)
+      shuffle = lambda x, perm: jnp.swapaxes(x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), 1, 2)
+    else:  # minibatches of steps: [batch, ...]
+      data = {"obs": d["obs"], "raw_action": d["raw_action"], "logp": d["logp"], "adv": adv, "target": target}
+      data = jax.tree.map(lambda x: x.reshape((batch,) + x.shape[2:]), data)
+      shuffle = lambda x, perm: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:])
 
     def epoch(carry, k):
       params, opt_state = carry
-      perm = jax.random.permutation(k, batch)
-      mbs = jax.tree.map(lambda x: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), data)
+      perm = jax.random.permutation(k, units)
+      mbs = jax.tree.map(lambda x: shuffle(x, perm), data)
 
-      def minibatch(carry, mb):
+      def minibatch(carry, x):
         params, opt_state = carry
-        grads, info = jax.grad(loss_fn, has_aux=True)(params, mb)
+        mb, k_mb = x
+        grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, k_mb)
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return (optax.apply_updates(params, updates), opt_state), info
-      return jax.lax.scan(minibatch, (params, opt_state), mbs)
+      k_mbs = jax.random.split(jax.random.fold_in(k, 1), p.num_minibatches)
+      return jax.lax.scan(minibatch, (params, opt_state), (mbs, k_mbs))
 
     (params, opt_state), info = jax.lax.scan(epoch, (params, ts.opt_state), jax.random.split(k_upd, p.update_epochs))
-    stats = normalize.update(stats, tr["obs"]) if p.normalize_obs else stats
+    if p.normalize_obs and p.obs_stats_update == "after":
+      stats = normalize.update(stats, tr["obs"])
     metrics = {k: v.mean() for k, v in info.items()}
     metrics.update(rollout.episode_metrics(tr))
     metrics["td_abs_mean"] = jnp.abs(delta).mean()

@@ -1,0 +1,77 @@
+"""PPO's action distributions over pre-squash ("raw") actions, as namespaces of pure functions.
+
+Both are a diagonal normal N(loc, scale) over raw actions; they differ in how a raw action becomes an
+env action in [-1, 1] and so in what their density and entropy are:
+
+- ``gaussian``: the raw action is clipped (OpenAI Baselines' PPO). Density and entropy are the
+  normal's; clipping is ignored, so a growing scale raises the entropy without bound while the
+  clipped actions stop depending on it.
+- ``tanh_normal``: the action is ``tanh(raw)`` (Haarnoja et al. 2018; Brax PPO's default). The
+  log-density carries the change of variables, ``log p(a) = log N(raw) - sum log(1 - tanh(raw)^2)``,
+  and the entropy is the normal's plus ``E[log(1 - tanh(raw)^2)]``, estimated from one sample: it is
+  at most ``log 2`` per action dimension in expectation, so an entropy bonus cannot push the scale up
+  forever.
+
+Shapes: ``loc``, ``scale`` and raw actions are ``[..., action_size]``; log-probabilities and
+entropies ``[...]``.
+"""
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+NAMES = ("gaussian", "tanh_normal")
+
+
+class Distribution(NamedTuple):
+  sample: Callable     # sample(loc, scale, key) -> raw
+  log_prob: Callable   # log_prob(loc, scale, raw) -> log-density of the env action made from raw
+  entropy: Callable    # entropy(loc, scale, key) -> entropy of the env action (an estimate for tanh)
+  squash: Callable     # squash(raw) -> env action in [-1, 1]
+  mode: Callable       # mode(loc) -> deterministic env action
+
+
+def normal_log_prob(loc, scale, x):
+  return jnp.sum(-0.5 * jnp.square((x - loc) / scale) - jnp.log(scale) - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+
+
+def normal_entropy(scale):
+  return jnp.sum(jnp.log(scale) + 0.5 * jnp.log(2 * jnp.pi * jnp.e), axis=-1)
+
+
+def tanh_log_det(x):
+  """``log |d tanh(x) / dx| = log(1 - tanh(x)^2)``, per dimension, stable for large |x|."""
+  return 2.0 * (jnp.log(2.0) - x - jax.nn.softplus(-2.0 * x))
+
+
+def _sample(loc, scale, key):
+  return loc + scale * jax.random.normal(key, loc.shape)
+
+
+def _clip(x):
+  return jnp.clip(x, -1.0, 1.0)
+
+
+gaussian = Distribution(
+    sample=_sample,
+    log_prob=normal_log_prob,
+    entropy=lambda loc, scale, key: normal_entropy(jnp.broadcast_to(scale, loc.shape)),
+    squash=_clip,
+    mode=_clip,
+)
+
+tanh_normal = Distribution(
+    sample=_sample,
+    log_prob=lambda loc, scale, raw: normal_log_prob(loc, scale, raw) - jnp.sum(tanh_log_det(raw), axis=-1),
+    entropy=lambda loc, scale, key: normal_entropy(scale) + jnp.sum(tanh_log_det(_sample(loc, scale, key)), axis=-1),
+    squash=jnp.tanh,
+    mode=jnp.tanh,
+)
+
+
+def get(name: str) -> Distribution:
+  if name not in NAMES:
+    raise ValueError(f"distribution: got {name!r}; allowed: {', '.join(NAMES)}")
+  return {"gaussian": gaussian, "tanh_normal": tanh_normal}[name]

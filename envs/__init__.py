@@ -14,7 +14,8 @@ _REGISTRY = {
     "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
     "thrower": ("envs.thrower", "Thrower", 100, {}),
 }
-_BRAX = {"halfcheetah": 1000, "walker2d": 1000, "humanoid": 1000, "hopper": 1000, "ant": 1000}
+_BRAX = {"halfcheetah": 1000, "walker2d": 1000, "humanoid": 1000, "hopper": 1000, "ant": 1000,
+         "inverted_pendulum": 1000, "inverted_double_pendulum": 1000, "reacher": 1000}
 
 NAMES = tuple(sorted(set(_REGISTRY) | set(_BRAX)))
 

@@ -177,6 +177,11 @@ def _check(path: str, f: dataclasses.Field, value):
     if isinstance(value, bool) or not isinstance(value, int):
       raise ConfigError(f"{path}: got {value!r}; allowed: an integer")
   elif base is float:
+    if isinstance(value, str):  # YAML 1.1 reads 1e-8 (no dot) as a string
+      try:
+        value = float(value)
+      except ValueError:
+        pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
       raise ConfigError(f"{path}: got {value!r}; allowed: a number")
     value = float(value)

@@ -1,4 +1,5 @@
-"""PPO: partial-episode bootstrapping, seed sweeps as one program, exact resume, config errors, learning."""
+"""PPO: partial-episode bootstrapping, seed sweeps as one program, exact resume, config errors, learning,
+the tanh-normal distribution and the Brax-parity options."""
 import json
 
 import jax
@@ -6,7 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_starts import checkpoint, config, ppo, runner
+import envs
+from mjx_starts import checkpoint, config, distributions, ppo, runner
 
 TINY = ("env=point_mass", "total_steps=8192", "eval.every=2048", "eval.episodes=4",
         "ppo.num_envs=8", "ppo.unroll_length=32", "ppo.num_minibatches=4", "ppo.update_epochs=2",
@@ -96,6 +98,11 @@ def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
     ("env=cartpole", "env: got 'cartpole'; allowed: "),
     ("starts.ratio=1.5", "starts.ratio: got 1.5; allowed: <= 1.0"),
     ("starts.ratio=0.2", "starts.ratio: a ratio > 0 needs starts.buffer"),
+    ("ppo.distribution=beta", "ppo.distribution: got 'beta'; allowed: gaussian, tanh_normal"),
+    ("ppo.activation=gelu", "ppo.activation: got 'gelu'; allowed: tanh, swish, relu"),
+    ("ppo.gae_segment=7", "ppo.gae_segment: got 7; allowed: a divisor of ppo.unroll_length (128)"),
+    ("ppo.value_hidden=[64,0]", "ppo.value_hidden: got [64, 0]; allowed: a list of positive integers"),
+    ("ppo.max_grad_norm=-1", "ppo.max_grad_norm: got -1.0; allowed: >= 0.0"),
 ])
 def test_bad_config_values_name_the_key_and_allowed_values(override, message):
   with pytest.raises(config.ConfigError) as e:
@@ -109,3 +116,67 @@ def test_shipped_configs_load_and_validate():
   assert paths
   for path in paths:
     config.load(path)
+
+
+def test_tanh_normal_log_prob_is_the_change_of_variables_density():
+  """exp(log_prob) of a = tanh(raw) against P(a in [a - h, a + h]) / 2h from the normal's CDF."""
+  from scipy.stats import norm
+  loc, scale = np.array([0.3, -1.2, 0.0]), np.array([0.5, 1.5, 0.05])
+  raw = np.array([0.1, -2.0, 0.02])
+  a, h = np.tanh(raw), 1e-4
+  dens = (norm.cdf((np.arctanh(a + h) - loc) / scale) - norm.cdf((np.arctanh(a - h) - loc) / scale)) / (2 * h)
+  logp = distributions.tanh_normal.log_prob(jnp.asarray(loc), jnp.asarray(scale), jnp.asarray(raw))
+  np.testing.assert_allclose(float(logp), np.log(dens).sum(), rtol=1e-4)
+  # Large |raw|, where 1 - tanh(raw)^2 underflows in float32: the stable form stays finite.
+  assert np.isfinite(float(distributions.tanh_normal.log_prob(jnp.zeros(1), jnp.ones(1), jnp.full(1, 30.0))))
+
+
+@pytest.mark.parametrize("scale", [1e-3, 0.5, 3.0, 1e3])
+def test_tanh_normal_entropy_estimate_is_finite_bounded_and_unbiased(scale):
+  loc, sc = jnp.zeros((4096, 2)) + 0.5, jnp.full((4096, 2), scale)
+  k1, k2 = jax.random.split(jax.random.PRNGKey(0))
+  est = distributions.tanh_normal.entropy(loc, sc, k1)
+  assert est.shape == (4096,) and bool(jnp.isfinite(est).all())
+  # The entropy of a law on [-1, 1]^2 is at most 2 log 2; Monte Carlo -E[log p(a)] is the truth.
+  assert float(est.mean()) <= 2 * np.log(2) + 0.05
+  truth = -distributions.tanh_normal.log_prob(loc, sc, distributions.tanh_normal.sample(loc, sc, k2)).mean()
+  np.testing.assert_allclose(float(est.mean()), float(truth), atol=0.1 + 0.05 * abs(float(truth)))
+  # The clipped Gaussian's entropy ignores the clipping: it grows with log(scale) without bound.
+  np.testing.assert_allclose(float(distributions.gaussian.entropy(loc, sc, k1).mean()),
+                             2 * (np.log(scale) + 0.5 * np.log(2 * np.pi * np.e)), rtol=1e-5)
+
+
+def test_masked_td_lambda_advantages_match_brax_compute_gae():
+  from brax.training.agents.ppo import losses as brax_losses
+  L, N, g, lam = 12, 5, 0.95, 0.9
+  ks = jax.random.split(jax.random.PRNGKey(3), 5)
+  r, v = jax.random.normal(ks[0], (L, N)), jax.random.normal(ks[1], (L, N))
+  boot = jax.random.normal(ks[2], (N,))
+  ends = jax.random.uniform(ks[3], (L, N)) < 0.2
+  trunc = (ends & (jax.random.uniform(ks[4], (L, N)) < 0.5)).astype(jnp.float32)
+  term = ends.astype(jnp.float32) * (1 - trunc)
+  done = jnp.maximum(term, trunc)
+  # Where an episode ended, V(s') is unused under masking: give it garbage to show it.
+  v_next = jnp.where(done > 0, 1e3, jnp.concatenate([v[1:], boot[None]], 0))
+  _, adv, target = ppo.gae(r, term, done, v, v_next, g, lam, truncated=trunc, advantage="td_lambda")
+  vs, brax_adv = brax_losses.compute_gae(trunc, term, r, v, boot, lam, g)
+  np.testing.assert_allclose(adv, brax_adv, rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(target, vs, rtol=1e-5, atol=1e-5)
+
+
+def test_brax_parity_options_train_one_chunk():
+  """tanh-normal, segments recomputed per minibatch, masking, stats before the update: finite, and a
+  checkpointable state of the same structure as the default's."""
+  cfg = config.load(None, (
+      "env=point_mass", "total_steps=256", "eval.every=256", "eval.episodes=2", "ppo.num_envs=4",
+      "ppo.unroll_length=16", "ppo.num_minibatches=2", "ppo.update_epochs=2", "ppo.policy_hidden=[8,8]",
+      "ppo.value_hidden=[16]", "ppo.activation=swish", "ppo.kernel_init=lecun_uniform",
+      "ppo.distribution=tanh_normal", "ppo.max_grad_norm=null", "ppo.adam_eps=1e-8",
+      "ppo.obs_stats_update=before", "ppo.gae_segment=4", "ppo.truncation=mask", "ppo.advantage=td_lambda",
+      "ppo.recompute_advantages=true"))
+  algo = ppo.make(cfg, envs.make(cfg.env))
+  ts, m = jax.jit(algo.chunk)(algo.init(jax.random.PRNGKey(0)))
+  assert int(m["steps"]) == 256
+  for k, v in m.items():
+    assert np.isfinite(np.asarray(v)).all(), k
+  assert 1e-3 < float(m["policy_scale"]) < 2.0

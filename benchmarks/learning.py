@@ -8,10 +8,13 @@ Variants of ours (`--variants`, comma-separated):
   today          the paper's Baselines-style PPO (config defaults: 2 x 64 tanh, clipped Gaussian with a
                  free log-std, grad clip 0.5, Adam eps 1e-5, clip 0.2, obs statistics after the update,
                  GAE over the whole unroll computed once, truncations bootstrapped)
-  parity         today with every Brax difference below switched on
+  parity         today with every difference X below switched on
   today+X        today with difference X switched on;  parity-X: parity with X switched off
   fast           configs/halfcheetah_fast.yaml's PPO settings
-Differences X: net, dist, clip_grad, obs_stats, gae, adam_eps, clip_eps (see SWITCHES).
+Differences X (see `switches`): net (policy/value sizes, swish, LeCun-uniform init), dist (tanh_normal),
+clip_grad (no gradient clipping), obs_stats (statistics updated before the update), segments (GAE over
+`unroll_length`-step segments, recomputed with the current value net per minibatch), mask (truncated TD
+errors zeroed), td_lambda (Brax's advantage), adam_eps (1e-8), clip_eps (0.3). Join several with +/-.
 
   python benchmarks/learning.py --preset cpu --json /tmp/learning_cpu.json --png /tmp/learning_cpu.png
   python benchmarks/learning.py --preset cpu --variants today,today+dist,parity --seeds 3
@@ -73,8 +76,8 @@ class Preset:
 
 
 PRESETS = {
-    # 2 CPU cores: inverted double pendulum, 128 envs; 8 unrolls of 20 steps per update as the GPU preset.
-    "cpu": Preset(env="inverted_double_pendulum", num_envs=128, num_timesteps=600_000, num_evals=7,
+    # 2 CPU cores: reacher, 128 envs; 8 unrolls of 20 steps per update as the GPU preset.
+    "cpu": Preset(env="reacher", num_envs=128, num_timesteps=400_000, num_evals=5,
                   batch_size=32, num_minibatches=32, num_updates_per_batch=4, learning_rate=1e-3,
                   episode_length=1000, num_eval_envs=16, policy_hidden=(32,) * 4, value_hidden=(64,) * 3,
                   variants=("today", "today+net", "today+dist", "today+clip_grad", "today+obs_stats", "today+gae",
@@ -93,8 +96,9 @@ def switches(h: Preset) -> dict:
       "dist": ("ppo.distribution=tanh_normal",),
       "clip_grad": ("ppo.max_grad_norm=null",),
       "obs_stats": ("ppo.obs_stats_update=before",),
-      "gae": (f"ppo.gae_segment={h.unroll_length}", "ppo.truncation=mask", "ppo.advantage=td_lambda",
-              "ppo.recompute_advantages=true"),
+      "segments": (f"ppo.gae_segment={h.unroll_length}", "ppo.recompute_advantages=true"),
+      "mask": ("ppo.truncation=mask",),
+      "td_lambda": ("ppo.advantage=td_lambda",),
       "adam_eps": ("ppo.adam_eps=1.0e-8",),
       "clip_eps": ("ppo.clip_eps=0.3",),
   }
@@ -216,6 +220,7 @@ def main():
   ap.add_argument("--seeds", type=int, default=3)
   ap.add_argument("--variants", default=None, help="comma-separated variants of ours (default: the preset's)")
   ap.add_argument("--only", choices=("ours", "brax"), default=None, help="run only ours or only Brax's PPO")
+  ap.add_argument("--env", default=None, help="override the preset's env (a Brax MJX env in envs.NAMES)")
   ap.add_argument("--steps", type=int, default=None, help="override the preset's num_timesteps")
   ap.add_argument("--evals", type=int, default=None, help="override the preset's num_evals (step 0 included)")
   ap.add_argument("--stochastic-eval", action="store_true", help="evaluate sampled actions (default: the mode)")
@@ -228,6 +233,8 @@ def main():
     jax.config.update("jax_compilation_cache_dir", args.cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
   h = PRESETS[args.preset]
+  if args.env:
+    h = dataclasses.replace(h, env=args.env)
   if args.steps:
     h = dataclasses.replace(h, num_timesteps=args.steps)
   if args.evals:

@@ -1,7 +1,8 @@
 """PPO throughput on halfcheetah with Brax PPO's published hyperparameters, in one process, one device.
 
   (a) raw env steps/s: vmapped `env.step` with random actions, no resets;
-  (b) our PPO, no start buffer; (c) our PPO with the flat TD-prioritized buffer at ratio 0.1;
+  (b) our PPO, no start buffer (configs/halfcheetah_fast.yaml); (c) our PPO with the flat TD-prioritized
+      buffer at ratio 0.1 (configs/halfcheetah_fast_prioritized.yaml);
   (d) `brax.training` PPO (with a shim for the removed `jax.device_put_replicated`).
 For b, c, d: training steps/s with evaluation excluded, and the wall-clock of a whole run of
 `--steps` steps with 3 evaluations, compile included. Prints the ratios b/d, c/b, b/a, wall(b)/wall(d).
@@ -14,7 +15,8 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
 
 import jax
 import jax.numpy as jnp
@@ -44,13 +46,12 @@ def ours(n, steps, buffer: bool):
   unroll = UNROLL * BATCH * MINIBATCHES // n  # Brax collects batch*minibatches sequences of UNROLL steps
   per_iter = n * unroll
   iters = -(-steps // (3 * per_iter))
-  starts = ["starts.buffer=none"] if not buffer else [
-      "starts.buffer=flat", "starts.ratio=0.1", "starts.horizon=10", "starts.prioritized=true",
-      "starts.capacity=20000", "starts.store_every=8"]
-  cfg = config.load("configs/halfcheetah_fast.yaml", (
+  # The fast presets hold the PPO settings (Brax parity: nets, tanh-normal, GAE segments, ...); c adds the
+  # flat TD-prioritized buffer at ratio 0.1, horizon 10.
+  path = os.path.join(ROOT, "configs", "halfcheetah_fast_prioritized.yaml" if buffer else "halfcheetah_fast.yaml")
+  cfg = config.load(path, (
       f"ppo.num_envs={n}", f"ppo.unroll_length={unroll}", f"ppo.num_minibatches={MINIBATCHES}",
-      f"ppo.update_epochs={EPOCHS}", f"eval.every={iters * per_iter}", f"total_steps={3 * iters * per_iter}",
-      *starts))
+      f"ppo.update_epochs={EPOCHS}", f"eval.every={iters * per_iter}", f"total_steps={3 * iters * per_iter}"))
   env = envs.make(cfg.env)
   t0 = time.perf_counter()
   algo = ppo.make(cfg, env)

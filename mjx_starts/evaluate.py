@@ -22,7 +22,7 @@ def evaluate(env, act: Callable, key, num_episodes: int) -> dict:
   def body(carry, k):
     state, alive, ret, length, success = carry
     state = jax.vmap(env.step)(state, act(state.obs, k))
-    ret = ret + alive * state.reward
+    ret = ret + jnp.where(alive > 0, state.reward, 0.0)  # an ended episode's env may go NaN: 0 * NaN is NaN
     length = length + alive
     ended = alive * ((state.done > 0) | (length >= T))
     if has_success:

@@ -141,11 +141,10 @@ def make(cfg: Config, env) -> PPO:
     loc, scale = policy.apply(params["policy"], mb["obs"])
     v = value.apply(params["value"], mb["obs"])
     if p.recompute_advantages:  # mb holds whole segments [seg, m]
-      if p.truncation == "mask":  # V(s') matters only where no episode ended: it is the next row's V
-        v_last = value.apply(params["value"], mb["next_obs"][-1:])
-        v_next = jnp.concatenate([v[1:], v_last], axis=0)
-      else:
-        v_next = value.apply(params["value"], mb["next_obs"])
+      # V(s') is the next row's V, except at the segment's end and where an episode ended (there the
+      # rollout's V of the true final observation stands in: one forward pass instead of two).
+      v_next = jnp.concatenate([v[1:], value.apply(params["value"], mb["last_next_obs"])], axis=0)
+      v_next = jnp.where(mb["done"] > 0, mb["v_next"], v_next)
       _, adv, target = jax.lax.stop_gradient(advantages(mb, v, v_next))
     else:
       adv, target = mb["adv"], mb["target"]
@@ -177,11 +176,14 @@ def make(cfg: Config, env) -> PPO:
     d = {k: tr[k] for k in ("reward", "terminated", "truncated", "done")}
     d.update(obs=norm(stats, tr["obs"]), next_obs=norm(stats, tr["next_obs"]), **tr["aux"])
     d = jax.tree.map(segments, d)
-    delta, adv, target = advantages(d, value.apply(params["value"], d["obs"]), value.apply(params["value"], d["next_obs"]))
+    d["v_next"] = value.apply(params["value"], d["next_obs"])
+    delta, adv, target = advantages(d, value.apply(params["value"], d["obs"]), d["v_next"])
     buf = starts.feed_flat(cfg.starts, buffer, buf, tr, unsegment(delta))
 
     if p.recompute_advantages:  # minibatches of whole segments: [M, seg, ...]
-      data = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), d)
+      data = {k: v for k, v in d.items() if k != "next_obs"}
+      data["last_next_obs"] = d["next_obs"][-1:]
+      data = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), data)
       shuffle = lambda x, perm: jnp.swapaxes(x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), 1, 2)
     else:  # minibatches of steps: [batch, ...]
       data = {"obs": d["obs"], "raw_action": d["raw_action"], "logp": d["logp"], "adv": adv, "target": target}

@@ -165,14 +165,14 @@ def test_masked_td_lambda_advantages_match_brax_compute_gae():
 
 
 def test_brax_parity_options_train_one_chunk():
-  """tanh-normal, segments recomputed per minibatch, masking, stats before the update: finite, and a
-  checkpointable state of the same structure as the default's."""
+  """The fast preset's path (tanh-normal, GAE segments recomputed per minibatch across truncations, stats
+  before the update) runs a chunk with finite metrics; point_mass's 50-step episodes truncate in it."""
   cfg = config.load(None, (
       "env=point_mass", "total_steps=256", "eval.every=256", "eval.episodes=2", "ppo.num_envs=4",
       "ppo.unroll_length=16", "ppo.num_minibatches=2", "ppo.update_epochs=2", "ppo.policy_hidden=[8,8]",
       "ppo.value_hidden=[16]", "ppo.activation=swish", "ppo.kernel_init=lecun_uniform",
       "ppo.distribution=tanh_normal", "ppo.max_grad_norm=null", "ppo.adam_eps=1e-8",
-      "ppo.obs_stats_update=before", "ppo.gae_segment=4", "ppo.truncation=mask", "ppo.advantage=td_lambda",
+      "ppo.obs_stats_update=before", "ppo.gae_segment=4", "ppo.truncation=bootstrap", "ppo.advantage=td_lambda",
       "ppo.recompute_advantages=true"))
   algo = ppo.make(cfg, envs.make(cfg.env))
   ts, m = jax.jit(algo.chunk)(algo.init(jax.random.PRNGKey(0)))

@@ -1,7 +1,8 @@
 """PPO throughput on halfcheetah with Brax PPO's published hyperparameters, in one process, one device.
 
   (a) raw env steps/s: vmapped `env.step` with random actions, no resets;
-  (b) our PPO, no start buffer; (c) our PPO with the flat TD-prioritized buffer at ratio 0.1;
+  (b) our PPO, no start buffer (configs/halfcheetah_fast.yaml); (c) our PPO with the flat TD-prioritized
+      buffer at ratio 0.1 (configs/halfcheetah_fast_prioritized.yaml);
   (d) `brax.training` PPO (with a shim for the removed `jax.device_put_replicated`).
 For b, c, d: training steps/s with evaluation excluded, and the wall-clock of a whole run of
 `--steps` steps with 3 evaluations, compile included. Prints the ratios b/d, c/b, b/a, wall(b)/wall(d).
@@ -11,12 +12,13 @@ For b, c, d: training steps/s with evaluation excluded, and the wall-clock of a 
 import argparse
 import json
 import os
-import sys
 import time
 
 from mjx_starts import runtime
 
 runtime.configure()
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 import jax
 import jax.numpy as jnp
@@ -46,14 +48,14 @@ def ours(n, steps, buffer: bool):
   unroll = UNROLL * BATCH * MINIBATCHES // n  # Brax collects batch*minibatches sequences of UNROLL steps
   per_iter = n * unroll
   iters = -(-steps // (3 * per_iter))
-  starts = ["starts.buffer=none"] if not buffer else [
-      # the ratio nearest 0.1 that n env slots realise exactly (205/2048 at 2048 envs)
-      "starts.buffer=flat", f"starts.ratio={round(0.1 * n) / n!r}", "starts.horizon=10", "starts.prioritized=true",
-      "starts.capacity=20000", "starts.store_every=8"]
-  cfg = config.load("configs/halfcheetah_fast.yaml", (
+  # The fast presets hold the PPO settings (Brax parity: nets, tanh-normal, GAE segments, ...); c adds the
+  # flat TD-prioritized buffer at ratio 0.1, horizon 10.
+  path = os.path.join(ROOT, "configs", "halfcheetah_fast_prioritized.yaml" if buffer else "halfcheetah_fast.yaml")
+  cfg = config.load(path, (
       f"ppo.num_envs={n}", f"ppo.unroll_length={unroll}", f"ppo.num_minibatches={MINIBATCHES}",
       f"ppo.update_epochs={EPOCHS}", f"eval.every={iters * per_iter}", f"total_steps={3 * iters * per_iter}",
-      *starts))
+      # with a buffer, the ratio nearest 0.1 that n env slots realise exactly (205/2048 at 2048 envs)
+      *((f"starts.ratio={round(0.1 * n) / n!r}",) if buffer else ())))
   env = envs.make(cfg.env)
   t0 = time.perf_counter()
   algo = ppo.make(cfg, env)

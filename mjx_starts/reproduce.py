@@ -1,6 +1,6 @@
 """Reproduce the paper's sparse-reward figures (paper 5.1: Figure 2 FetchReach, Figure 3 Thrower).
 
-    python -m mjx_starts.reproduce fig2|fig3 [--out runs] [--max-chunks N] [--resume] [--plot-only]
+    python -m mjx_starts.reproduce fig2|fig3|fig2_joints [--out runs] [--max-chunks N] [--resume] [--plot-only]
                                    [--only SUBSTRING] [--set key=value ...]
 
 Each arm is one config of `configs/paper/` (`fig2_*.yaml`, `fig3_*.yaml`) and runs through
@@ -66,6 +66,9 @@ FIGURES = {
     "fig3": Figure("fig3", "Thrower, PPO (paper Figure 3)", "eval_any_success",
                    (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
                    hit_within=50_000, keep=42),
+    # Not a paper figure: Figure 2's PPO protocol on our harder 4-joint FetchReach (README, Environments).
+    "fig2_joints": Figure("fig2_joints", "FetchReachJoints, PPO (Figure 2 protocol)", "eval_success",
+                          (("PPO", ("fig2_fetch_reach_joints_ppo_baseline", "fig2_fetch_reach_joints_ppo_episodic")),)),
 }
 
 

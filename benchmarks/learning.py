@@ -10,7 +10,7 @@ Variants of ours (`--variants`, comma-separated):
                  GAE over the whole unroll computed once, truncations bootstrapped)
   parity         today with every difference X below switched on
   today+X        today with difference X switched on;  parity-X: parity with X switched off
-  fast           configs/halfcheetah_fast.yaml's PPO settings
+  fast           configs/halfcheetah_fast.yaml's PPO settings (layer sizes: the preset's)
 Differences X (see `switches`): net (policy/value sizes, swish, LeCun-uniform init), dist (tanh_normal),
 clip_grad (no gradient clipping), obs_stats (statistics updated before the update), segments (GAE over
 `unroll_length`-step segments, recomputed with the current value net per minibatch), mask (truncated TD
@@ -110,8 +110,8 @@ def variant_config(h: Preset, variant: str, deterministic_eval: bool):
     path, extra = None, ()
   elif variant == "parity":
     path, extra = None, sum(sw.values(), ())
-  elif variant == "fast":
-    path, extra = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), ()
+  elif variant == "fast":  # the preset's settings, with the nets of this benchmark's preset
+    path, extra = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), sw["net"][:2]
   elif variant.startswith("today+"):
     path, extra = None, sum((sw[x] for x in variant[len("today+"):].split("+")), ())
   elif variant.startswith("parity-"):
@@ -186,13 +186,13 @@ def summary(run: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def table(runs: dict) -> str:
   steps = sorted({s for run in runs.values() for s in run["steps"] if s > 0})
-  head = f"{'variant':<24}" + "".join(f"{s:>18,}" for s in steps) + f"{'wall s':>9}"
+  head = f"{'variant':<44}" + "".join(f"{s:>18,}" for s in steps) + f"{'wall s':>9}"
   lines = [head]
   for name, run in runs.items():
     mean, se = summary(run)
     at = dict(zip(run["steps"], zip(mean, se)))
     cells = "".join(f"{at[s][0]:>10.1f} ± {at[s][1]:<5.1f}" if s in at else f"{'':>18}" for s in steps)
-    lines.append(f"{name:<24}{cells}{run['wall_s']:>9.0f}")
+    lines.append(f"{name:<44}{cells}{run['wall_s']:>9.0f}")
   return "\n".join(lines)
 
 
@@ -226,12 +226,25 @@ def main():
   ap.add_argument("--stochastic-eval", action="store_true", help="evaluate sampled actions (default: the mode)")
   ap.add_argument("--json", default=None)
   ap.add_argument("--png", default=None)
+  ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                  help="run nothing: print one table (and --json/--png) from earlier --json files")
   ap.add_argument("--cache", default=os.path.expanduser("~/.cache/mjx_starts/jax"),
                   help="JAX persistent compilation cache ('' to disable): Brax's seeds and reruns compile once")
   args = ap.parse_args()
   if args.cache:
     jax.config.update("jax_compilation_cache_dir", args.cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+  if args.merge:
+    merged = [json.load(open(path)) for path in args.merge]
+    runs = {k: v for m in merged for k, v in m["runs"].items()}
+    print(table(runs))
+    if args.json:
+      with open(args.json, "w") as f:
+        json.dump({**merged[0], "runs": runs, "merged_from": args.merge}, f, indent=1)
+    if args.png:
+      h = merged[0]["hyper"]
+      plot(runs, args.png, f"{h['env']}, {h['num_envs']} envs, {merged[0]['seeds']} seeds ({merged[0]['device']})")
+    return
   h = PRESETS[args.preset]
   if args.env:
     h = dataclasses.replace(h, env=args.env)

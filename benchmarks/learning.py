@@ -11,15 +11,17 @@ Variants of ours (`--variants`, comma-separated):
   parity         today with every difference X below switched on
   today+X        today with difference X switched on;  parity-X: parity with X switched off
   fast           configs/halfcheetah_fast.yaml's PPO settings (layer sizes: the preset's)
-Differences X (see `switches`): net (policy/value sizes, swish, LeCun-uniform init), dist (tanh_normal),
+Differences X (see `switches`): net (policy/value sizes, swish, LeCun-uniform init; its halves: sizes,
+swish), dist (tanh_normal),
 clip_grad (no gradient clipping), obs_stats (statistics updated before the update), segments (GAE over
 `unroll_length`-step segments, recomputed with the current value net per minibatch), mask (truncated TD
 errors zeroed), td_lambda (Brax's advantage), adam_eps (1e-8), clip_eps (0.3). Join several with +/-.
 
   python benchmarks/learning.py --preset cpu --json /tmp/learning_cpu.json --png /tmp/learning_cpu.png
-  python benchmarks/learning.py --preset cpu --variants today,today+dist,parity --seeds 3
-  python benchmarks/learning.py --preset gpu --only brax --seeds 1     # halfcheetah, 2048 envs, 8.5 M steps
-  python benchmarks/learning.py --preset gpu --only ours --seeds 1
+  python benchmarks/learning.py --preset cpu --only ours --variants today+dist,today+net+dist,parity-dist
+  python benchmarks/learning.py --preset gpu --only brax --seeds 1 --json brax.json  # halfcheetah, 8.5 M steps
+  python benchmarks/learning.py --preset gpu --only ours --seeds 1 --json ours.json
+  python benchmarks/learning.py --merge brax.json ours.json --png curves.png
 """
 from __future__ import annotations
 
@@ -80,8 +82,7 @@ PRESETS = {
     "cpu": Preset(env="reacher", num_envs=128, num_timesteps=400_000, num_evals=5,
                   batch_size=32, num_minibatches=32, num_updates_per_batch=4, learning_rate=1e-3,
                   episode_length=1000, num_eval_envs=16, policy_hidden=(32,) * 4, value_hidden=(64,) * 3,
-                  variants=("today", "today+net", "today+dist", "today+clip_grad", "today+obs_stats", "today+gae",
-                            "today+adam_eps", "today+clip_eps", "parity")),
+                  variants=("today", "fast")),
     # benchmarks/throughput.py: Brax PPO's published halfcheetah hyperparameters.
     "gpu": Preset(env="halfcheetah", num_envs=2048, num_timesteps=8_500_000, num_evals=4, variants=("fast",)),
 }
@@ -91,8 +92,8 @@ def switches(h: Preset) -> dict:
   """Each difference between our PPO as configured today and Brax's PPO, as config overrides."""
   ints = lambda xs: "[" + ",".join(map(str, xs)) + "]"
   return {
-      "net": (f"ppo.policy_hidden={ints(h.policy_hidden)}", f"ppo.value_hidden={ints(h.value_hidden)}",
-              "ppo.activation=swish", "ppo.kernel_init=lecun_uniform"),
+      "sizes": (f"ppo.policy_hidden={ints(h.policy_hidden)}", f"ppo.value_hidden={ints(h.value_hidden)}"),
+      "swish": ("ppo.activation=swish", "ppo.kernel_init=lecun_uniform"),
       "dist": ("ppo.distribution=tanh_normal",),
       "clip_grad": ("ppo.max_grad_norm=null",),
       "obs_stats": ("ppo.obs_stats_update=before",),
@@ -104,22 +105,34 @@ def switches(h: Preset) -> dict:
   }
 
 
+ALIASES = {"net": ("sizes", "swish")}
+
+
 def variant_config(h: Preset, variant: str, deterministic_eval: bool):
   sw = switches(h)
+
+  def names(spec: str, sep: str) -> list:
+    out = [n for x in spec.split(sep) for n in ALIASES.get(x, (x,))]
+    for n in out:
+      if n not in sw:
+        raise SystemExit(f"--variants: unknown difference {n!r} in {variant!r}; allowed: "
+                         f"{', '.join([*sw, *ALIASES])}")
+    return out
+
   if variant == "today":
-    path, extra = None, ()
+    path, on = None, []
   elif variant == "parity":
-    path, extra = None, sum(sw.values(), ())
-  elif variant == "fast":  # the preset's settings, with the nets of this benchmark's preset
-    path, extra = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), sw["net"][:2]
+    path, on = None, list(sw)
+  elif variant == "fast":  # the preset's settings, with the layer sizes of this benchmark's preset
+    path, on = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), ["sizes"]
   elif variant.startswith("today+"):
-    path, extra = None, sum((sw[x] for x in variant[len("today+"):].split("+")), ())
+    path, on = None, names(variant[len("today+"):], "+")
   elif variant.startswith("parity-"):
-    off = set(variant[len("parity-"):].split("-"))
-    path, extra = None, sum((v for k, v in sw.items() if k not in off), ())
+    off = names(variant[len("parity-"):], "-")
+    path, on = None, [n for n in sw if n not in off]
   else:
-    raise SystemExit(f"--variants: unknown {variant!r}; allowed: today, parity, fast, today+X, parity-X "
-                     f"with X in {', '.join(sw)}")
+    raise SystemExit(f"--variants: unknown {variant!r}; allowed: today, parity, fast, today+X, parity-X")
+  extra = sum((sw[n] for n in on), ())
   if h.batch_size * h.num_minibatches % h.num_envs:
     raise SystemExit("preset: batch_size * num_minibatches must be a multiple of num_envs")
   unroll = h.unroll_length * h.batch_size * h.num_minibatches // h.num_envs

@@ -10,16 +10,18 @@ Variants of ours (`--variants`, comma-separated):
                  GAE over the whole unroll computed once, truncations bootstrapped)
   parity         today with every difference X below switched on
   today+X        today with difference X switched on;  parity-X: parity with X switched off
-  fast           configs/halfcheetah_fast.yaml's PPO settings
-Differences X (see `switches`): net (policy/value sizes, swish, LeCun-uniform init), dist (tanh_normal),
+  fast           configs/halfcheetah_fast.yaml's PPO settings (layer sizes: the preset's)
+Differences X (see `switches`): net (policy/value sizes, swish, LeCun-uniform init; its halves: sizes,
+swish), dist (tanh_normal),
 clip_grad (no gradient clipping), obs_stats (statistics updated before the update), segments (GAE over
 `unroll_length`-step segments, recomputed with the current value net per minibatch), mask (truncated TD
 errors zeroed), td_lambda (Brax's advantage), adam_eps (1e-8), clip_eps (0.3). Join several with +/-.
 
   python benchmarks/learning.py --preset cpu --json /tmp/learning_cpu.json --png /tmp/learning_cpu.png
-  python benchmarks/learning.py --preset cpu --variants today,today+dist,parity --seeds 3
-  python benchmarks/learning.py --preset gpu --only brax --seeds 1     # halfcheetah, 2048 envs, 8.5 M steps
-  python benchmarks/learning.py --preset gpu --only ours --seeds 1
+  python benchmarks/learning.py --preset cpu --only ours --variants today+dist,today+net+dist,parity-dist
+  python benchmarks/learning.py --preset gpu --only brax --seeds 1 --json brax.json  # halfcheetah, 8.5 M steps
+  python benchmarks/learning.py --preset gpu --only ours --seeds 1 --json ours.json
+  python benchmarks/learning.py --merge brax.json ours.json --png curves.png
 """
 from __future__ import annotations
 
@@ -82,8 +84,7 @@ PRESETS = {
     "cpu": Preset(env="reacher", num_envs=128, num_timesteps=400_000, num_evals=5,
                   batch_size=32, num_minibatches=32, num_updates_per_batch=4, learning_rate=1e-3,
                   episode_length=1000, num_eval_envs=16, policy_hidden=(32,) * 4, value_hidden=(64,) * 3,
-                  variants=("today", "today+net", "today+dist", "today+clip_grad", "today+obs_stats", "today+gae",
-                            "today+adam_eps", "today+clip_eps", "parity")),
+                  variants=("today", "fast")),
     # benchmarks/throughput.py: Brax PPO's published halfcheetah hyperparameters.
     "gpu": Preset(env="halfcheetah", num_envs=2048, num_timesteps=8_500_000, num_evals=4, variants=("fast",)),
 }
@@ -93,8 +94,8 @@ def switches(h: Preset) -> dict:
   """Each difference between our PPO as configured today and Brax's PPO, as config overrides."""
   ints = lambda xs: "[" + ",".join(map(str, xs)) + "]"
   return {
-      "net": (f"ppo.policy_hidden={ints(h.policy_hidden)}", f"ppo.value_hidden={ints(h.value_hidden)}",
-              "ppo.activation=swish", "ppo.kernel_init=lecun_uniform"),
+      "sizes": (f"ppo.policy_hidden={ints(h.policy_hidden)}", f"ppo.value_hidden={ints(h.value_hidden)}"),
+      "swish": ("ppo.activation=swish", "ppo.kernel_init=lecun_uniform"),
       "dist": ("ppo.distribution=tanh_normal",),
       "clip_grad": ("ppo.max_grad_norm=null",),
       "obs_stats": ("ppo.obs_stats_update=before",),
@@ -106,22 +107,34 @@ def switches(h: Preset) -> dict:
   }
 
 
+ALIASES = {"net": ("sizes", "swish")}
+
+
 def variant_config(h: Preset, variant: str, deterministic_eval: bool):
   sw = switches(h)
+
+  def names(spec: str, sep: str) -> list:
+    out = [n for x in spec.split(sep) for n in ALIASES.get(x, (x,))]
+    for n in out:
+      if n not in sw:
+        raise SystemExit(f"--variants: unknown difference {n!r} in {variant!r}; allowed: "
+                         f"{', '.join([*sw, *ALIASES])}")
+    return out
+
   if variant == "today":
-    path, extra = None, ()
+    path, on = None, []
   elif variant == "parity":
-    path, extra = None, sum(sw.values(), ())
-  elif variant == "fast":
-    path, extra = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), ()
+    path, on = None, list(sw)
+  elif variant == "fast":  # the preset's settings, with the layer sizes of this benchmark's preset
+    path, on = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), ["sizes"]
   elif variant.startswith("today+"):
-    path, extra = None, sum((sw[x] for x in variant[len("today+"):].split("+")), ())
+    path, on = None, names(variant[len("today+"):], "+")
   elif variant.startswith("parity-"):
-    off = set(variant[len("parity-"):].split("-"))
-    path, extra = None, sum((v for k, v in sw.items() if k not in off), ())
+    off = names(variant[len("parity-"):], "-")
+    path, on = None, [n for n in sw if n not in off]
   else:
-    raise SystemExit(f"--variants: unknown {variant!r}; allowed: today, parity, fast, today+X, parity-X "
-                     f"with X in {', '.join(sw)}")
+    raise SystemExit(f"--variants: unknown {variant!r}; allowed: today, parity, fast, today+X, parity-X")
+  extra = sum((sw[n] for n in on), ())
   if h.batch_size * h.num_minibatches % h.num_envs:
     raise SystemExit("preset: batch_size * num_minibatches must be a multiple of num_envs")
   unroll = h.unroll_length * h.batch_size * h.num_minibatches // h.num_envs
@@ -188,13 +201,13 @@ def summary(run: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def table(runs: dict) -> str:
   steps = sorted({s for run in runs.values() for s in run["steps"] if s > 0})
-  head = f"{'variant':<24}" + "".join(f"{s:>18,}" for s in steps) + f"{'wall s':>9}"
+  head = f"{'variant':<44}" + "".join(f"{s:>18,}" for s in steps) + f"{'wall s':>9}"
   lines = [head]
   for name, run in runs.items():
     mean, se = summary(run)
     at = dict(zip(run["steps"], zip(mean, se)))
     cells = "".join(f"{at[s][0]:>10.1f} ± {at[s][1]:<5.1f}" if s in at else f"{'':>18}" for s in steps)
-    lines.append(f"{name:<24}{cells}{run['wall_s']:>9.0f}")
+    lines.append(f"{name:<44}{cells}{run['wall_s']:>9.0f}")
   return "\n".join(lines)
 
 
@@ -228,12 +241,25 @@ def main():
   ap.add_argument("--stochastic-eval", action="store_true", help="evaluate sampled actions (default: the mode)")
   ap.add_argument("--json", default=None)
   ap.add_argument("--png", default=None)
+  ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                  help="run nothing: print one table (and --json/--png) from earlier --json files")
   ap.add_argument("--cache", default=os.path.expanduser("~/.cache/mjx_starts/jax"),
                   help="JAX persistent compilation cache ('' to disable): Brax's seeds and reruns compile once")
   args = ap.parse_args()
   if args.cache:
     jax.config.update("jax_compilation_cache_dir", args.cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+  if args.merge:
+    merged = [json.load(open(path)) for path in args.merge]
+    runs = {k: v for m in merged for k, v in m["runs"].items()}
+    print(table(runs))
+    if args.json:
+      with open(args.json, "w") as f:
+        json.dump({**merged[0], "runs": runs, "merged_from": args.merge}, f, indent=1)
+    if args.png:
+      h = merged[0]["hyper"]
+      plot(runs, args.png, f"{h['env']}, {h['num_envs']} envs, {merged[0]['seeds']} seeds ({merged[0]['device']})")
+    return
   h = PRESETS[args.preset]
   if args.env:
     h = dataclasses.replace(h, env=args.env)

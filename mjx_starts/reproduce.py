@@ -72,8 +72,9 @@ FIGURES = {
 }
 
 
-def arms(fig: Figure) -> list[str]:
-  return [name for _, names in fig.panels for name in names]
+def arms(fig: Figure, only: str = "") -> list[str]:
+  """The figure's config names (each arm's run folder too), those containing `only` if given."""
+  return [name for _, names in fig.panels for name in names if only in name]
 
 
 def load_config(name: str, overrides: tuple = ()):
@@ -144,9 +145,7 @@ def run(fig: Figure, out: str, resume: bool = False, max_chunks: Optional[int] =
   """Train every arm of `fig` (each one vmapped program); records wall-clock and card per arm."""
   import jax
   from mjx_starts import runner
-  for name in arms(fig):
-    if only and only not in name:
-      continue
+  for name in arms(fig, only):
     cfg = load_config(name, overrides)
     folder = os.path.join(out, cfg.name)
     record_path = os.path.join(folder, "reproduce.json")
@@ -184,9 +183,10 @@ def _line_label(cfg, ratio: float) -> str:
   return "baseline" if cfg.starts.buffer == "none" else f"{cfg.starts.buffer} {ratio:.0%}"
 
 
-def draw(fig: Figure, out: str, overrides: tuple = ()) -> tuple[str, str, list[dict]]:
-  """Draw `<out>/<fig>.png` and write `<out>/<fig>.md` from the arms' metrics; returns (png, md, table
-  rows). Arms without metrics are left out (and named in the table)."""
+def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
+  """Draw `<out>/<fig>.png` and write `<out>/<fig>.md` from the arms' metrics and the configs they ran
+  with (`<out>/<arm>/config.yaml`); returns (png, md, table rows). Arms without metrics are left out
+  (and named in the table)."""
   import matplotlib
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
@@ -196,11 +196,12 @@ def draw(fig: Figure, out: str, overrides: tuple = ()) -> tuple[str, str, list[d
   for ax, (panel, names) in zip(axes[0], fig.panels):
     lines = []
     for name in names:
-      cfg = load_config(name, overrides)
-      path = os.path.join(out, cfg.name, "metrics.jsonl")
+      path = os.path.join(out, name, "metrics.jsonl")
       if not os.path.exists(path):
-        missing.append(cfg.name)
+        missing.append(name)
         continue
+      ran = os.path.join(out, name, "config.yaml")  # the config this arm ran with (runner writes it)
+      cfg = config_lib.load(ran) if os.path.exists(ran) else load_config(name)
       rows = plots.load(path)
       run_seeds = {(r["ratio"], r["seed"]) for r in rows}
       kept_rows = keep_runs(rows, fig.hit_within)
@@ -286,8 +287,10 @@ def main(argv=None):
   args = parser.parse_args(argv)
   fig = FIGURES[args.figure]
   overrides = tuple(args.overrides)
-  try:
-    for name in arms(fig):
+  if any(o.split("=", 1)[0].strip() == "name" for o in overrides):
+    parser.exit(2, "config error: name: cannot be set here (each arm runs in <out>/<its config name>)\n")
+  try:  # an override may suit only the arms selected (ratios=[0.4] needs a buffer)
+    for name in arms(fig, args.only):
       load_config(name, overrides)
   except config_lib.ConfigError as e:
     parser.exit(2, f"config error: {e}\n")
@@ -298,7 +301,7 @@ def main(argv=None):
           progress=not args.no_progress)
     except runner.NonFiniteError as e:
       parser.exit(3, f"stopped: {e}\n")
-  png, md, _ = draw(fig, args.out, overrides)
+  png, md, _ = draw(fig, args.out)
   with open(md) as f:
     print(f.read())
   print(f"figure: {png}\ntable: {md}")

@@ -89,6 +89,21 @@ def test_fig2_table_and_png_from_hand_made_metrics(tmp_path):
   assert "No metrics yet for: fig2_fetch_reach_ddpg_baseline, fig2_fetch_reach_ddpg_episodic" in md
 
 
+def test_an_override_for_the_selected_arms_only_is_accepted(tmp_path, capsys):
+  # `ratios` is an error for a baseline config: with --only it must reach only the episodic arm, and the
+  # figure is drawn from the configs the arms ran with, not from the overrides again.
+  out = str(tmp_path)
+  _write(out, "fig2_fetch_reach_ppo_episodic", {(0.4, 0): [0, 1, 1, 1, 1, 1]})
+  reproduce.main(["fig2", "--plot-only", "--out", out, "--only", "ppo_episodic", "--set", "ratios=[0.4]"])
+  assert "| PPO episodic 40% | 1 | 1.000 ± 0.000 | 20,000 |" in capsys.readouterr().out
+  with pytest.raises(SystemExit) as e:
+    reproduce.main(["fig2", "--plot-only", "--out", out, "--set", "ratios=[0.4]"])
+  assert e.value.code == 2 and "starts.ratio" in capsys.readouterr().err
+  with pytest.raises(SystemExit) as e:
+    reproduce.main(["fig2", "--plot-only", "--out", out, "--set", "name=x"])
+  assert e.value.code == 2 and "name: cannot be set" in capsys.readouterr().err
+
+
 def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   out = str(tmp_path)
   evals = {(0.0, 0): [0, 0, 1, 1, 1, 1], (0.0, 1): [0, 0, 0, 0, 0, 0], (0.0, 2): [0, 1, 1, 1, 1, 1]}

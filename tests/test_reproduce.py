@@ -34,7 +34,7 @@ def test_paper_settings():
   ppo = config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_episodic.yaml"))
   assert (ppo.num_seeds, ppo.ratios, ppo.ppo.learning_rate, ppo.eval.episodes) == (10, (0.1, 0.2, 0.4, 0.6), 1e-4, 1)
   assert (ppo.starts.buffer, ppo.starts.num_main, ppo.starts.num_sub, ppo.starts.start_after) == ("episodic", 100, 10, 10_000)
-  assert ppo.total_steps // ppo.eval.every == 100
+  assert (ppo.total_steps, ppo.eval.every) == (300_000, 2000)  # one evaluation per 2,000-step rollout
   for r in ppo.ratios:  # the slot ratios are exact
     assert (r * ppo.ppo.num_envs) == round(r * ppo.ppo.num_envs)
   ddpg = config.load(os.path.join(PAPER, "fig2_fetch_reach_ddpg_episodic.yaml"))

@@ -113,30 +113,53 @@ def keep_runs(rows: list[dict], within: Optional[int]) -> list[dict]:
 
 # --- the table's numbers ------------------------------------------------------------------------------
 def summarize(rows: list[dict], metric: str) -> dict:
-  """{ratio: stats} over the runs in `rows`: seeds, final mean and standard error, steps until the mean
-  curve first reaches `TARGET` (None: never) and the share of seeds with `FULL_ROUNDS` consecutive
-  evaluations at 1.0."""
+  """{ratio: stats} over the runs in `rows`, each a measure that can tell arms apart:
+
+  - ``final`` / ``final_se``: the mean and standard error over seeds of the last evaluation;
+  - ``auc`` / ``auc_se``: each seed's mean success over all its evaluations (the area under its success
+    curve over the run's length, in [0, 1]), mean and standard error over seeds;
+  - ``steps_to_target``: steps until the mean curve first reaches `TARGET` (None: never);
+  - ``full_share`` / ``full_seeds``: the share (count) of seeds with `FULL_ROUNDS` consecutive
+    evaluations at 1.0, and ``learned`` / ``learned_se``: the steps of the first evaluation of such a
+    streak, mean and standard error over those seeds (None when no seed has one).
+  """
   out = {}
   for ratio, (steps, mean, se) in sorted(plots.mean_se(rows, metric).items()):
     series: dict = {}
     for r in rows:
       if r["ratio"] == ratio and metric in r:
-        series.setdefault(r["seed"], []).append((r["chunk"], r[metric]))
-    full = sum(_longest_run([v for _, v in sorted(s)]) >= FULL_ROUNDS for s in series.values())
+        series.setdefault(r["seed"], []).append((r["chunk"], r["steps"], r[metric]))
+    aucs, learned = [], []
+    for s in series.values():
+      s = sorted(s)
+      values = [v for _, _, v in s]
+      aucs.append(float(np.mean(values)))
+      at = _streak_start(values, FULL_ROUNDS)
+      if at is not None:
+        learned.append(s[at][1])
     reached = np.nonzero(mean >= TARGET - 1e-9)[0]
     out[ratio] = {"seeds": len(series), "final": float(mean[-1]), "final_se": float(se[-1]),
+                  "auc": float(np.mean(aucs)), "auc_se": _se(aucs),
                   "steps_to_target": int(steps[reached[0]]) if len(reached) else None,
-                  "full_share": full / len(series), "full_seeds": int(full),
+                  "full_share": len(learned) / len(series), "full_seeds": len(learned),
+                  "learned": float(np.mean(learned)) if learned else None,
+                  "learned_se": _se(learned) if learned else None,
                   "curve": (steps, mean, se)}
   return out
 
 
-def _longest_run(values) -> int:
-  best = cur = 0
-  for v in values:
+def _se(values) -> float:
+  return float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0
+
+
+def _streak_start(values, n: int):
+  """Index of the first evaluation that begins `n` consecutive values at 1.0 (None: no such streak)."""
+  cur = 0
+  for i, v in enumerate(values):
     cur = cur + 1 if v >= 1.0 else 0
-    best = max(best, cur)
-  return best
+    if cur == n:
+      return i - n + 1
+  return None
 
 
 # --- running ----------------------------------------------------------------------------------------
@@ -216,6 +239,8 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
                       "final": s["final"] if s else None, "final_se": s["final_se"] if s else None,
                       "steps_to_target": s["steps_to_target"] if s else None,
                       "full_share": s["full_share"] if s else None, "full_seeds": s["full_seeds"] if s else 0,
+                      "auc": s["auc"] if s else None, "auc_se": s["auc_se"] if s else None,
+                      "learned": s["learned"] if s else None, "learned_se": s["learned_se"] if s else None,
                       "wall_s": record.get("wall_s"), "device": record.get("device")})
         if s:
           shown = label if fig.hit_within is None else f"{label} ({s['seeds']}/{table[-1]['seeds_run']} seeds)"
@@ -246,16 +271,19 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
 
 def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
   lines = [f"## {fig.title}", "",
-           f"Metric `{fig.metric}`, mean over seeds. Final: last evaluation, ± standard error. "
-           f"Steps to {TARGET:.0%}: first evaluation where the mean reaches it. Reaching 100 %: success 1.0 "
-           f"in {FULL_ROUNDS} consecutive evaluations. Wall-clock: the arm's whole program (all its ratios), "
+           f"Metric `{fig.metric}`; ± is the standard error across seeds. Final: the last evaluation. "
+           "AUC: each seed's mean success over all evaluations (area under its curve, 0 to 1). "
+           f"Steps to {TARGET:.0%}: first evaluation where the mean over seeds reaches it. Reaching 100 %: "
+           f"success 1.0 in {FULL_ROUNDS} consecutive evaluations; steps to 100 %: where that streak begins, "
+           "over the seeds that reach it. Wall-clock: the arm's whole program (all its ratios), "
            "compile included.", ""]
   if fig.hit_within is not None:
     lines += [f"Seed filter (paper 5.1.2): only seeds with a training goal hit within their first "
               f"{fig.hit_within:,} steps are kept; 'seeds' shows kept / run"
               + (f", marked where fewer than the paper's {fig.keep} were kept" if fig.keep else "") + ".", ""]
-  lines += ["| arm | seeds | final success | steps to 90 % | seeds reaching 100 % | wall-clock | device |",
-            "|---|---|---|---|---|---|---|"]
+  lines += ["| arm | seeds | final success | AUC | steps to 90 % | seeds reaching 100 % | steps to 100 % "
+            "| wall-clock | device |",
+            "|---|---|---|---|---|---|---|---|---|"]
   for t in table:
     seeds = f"{t['seeds']} / {t['seeds_run']}" if fig.hit_within is not None else f"{t['seeds']}"
     if fig.keep and t["seeds"] < fig.keep:
@@ -265,8 +293,11 @@ def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
     if t["final"] is None:
       reach = "–"
     full = "–" if t["full_share"] is None else f"{t['full_share']:.0%} ({t['full_seeds']}/{t['seeds']})"
+    auc = "–" if t["auc"] is None else f"{t['auc']:.3f} ± {t['auc_se']:.3f}"
+    learned = "–" if t["learned"] is None else f"{t['learned']:,.0f} ± {t['learned_se']:,.0f}"
     wall = "–" if t["wall_s"] is None else f"{t['wall_s']:.0f} s"
-    lines.append(f"| {t['arm']} | {seeds} | {final} | {reach} | {full} | {wall} | {t['device'] or '–'} |")
+    lines.append(f"| {t['arm']} | {seeds} | {final} | {auc} | {reach} | {full} | {learned} | {wall} "
+                 f"| {t['device'] or '–'} |")
   if missing:
     lines += ["", "No metrics yet for: " + ", ".join(missing)]
   return "\n".join(lines) + "\n"

@@ -82,10 +82,15 @@ def test_fig2_table_and_png_from_hand_made_metrics(tmp_path):
   assert by["PPO episodic 60%"]["final"] == pytest.approx(2 / 3)
   assert by["PPO episodic 60%"]["final_se"] == pytest.approx(1 / 3)
   assert by["PPO episodic 60%"]["full_seeds"] == 2
+  # per-seed measures with standard errors: AUC = mean success over evaluations; the 100 % streak's start
+  assert (by["PPO baseline"]["auc"], by["PPO baseline"]["auc_se"]) == pytest.approx((2 / 3, 1 / 6))
+  assert (by["PPO baseline"]["learned"], by["PPO baseline"]["learned_se"]) == (20_000, 0.0)
+  assert (by["PPO episodic 10%"]["auc"], by["PPO episodic 10%"]["learned"]) == (pytest.approx(1 / 12), None)
+  assert (by["PPO episodic 60%"]["learned"], by["PPO episodic 60%"]["learned_se"]) == (15_000, pytest.approx(5_000))
   md = open(os.path.join(out, "fig2.md")).read()
-  assert "| PPO baseline | 2 | 1.000 ± 0.000 | 30,000 | 50% (1/2) | 12 s | cpu |" in md
-  assert "| PPO episodic 10% | 2 | 0.500 ± 0.500 | never | 0% (0/2) | – | – |" in md
-  assert "| PPO episodic 60% | 3 | 0.667 ± 0.333 | 40,000 | 67% (2/3) | – | – |" in md
+  assert "| PPO baseline | 2 | 1.000 ± 0.000 | 0.667 ± 0.167 | 30,000 | 50% (1/2) | 20,000 ± 0 | 12 s | cpu |" in md
+  assert "| PPO episodic 10% | 2 | 0.500 ± 0.500 | 0.083 ± 0.083 | never | 0% (0/2) | – | – | – |" in md
+  assert "| PPO episodic 60% | 3 | 0.667 ± 0.333 | 0.722 ± 0.200 | 40,000 | 67% (2/3) | 15,000 ± 5,000 | – | – |" in md
   assert "No metrics yet for: fig2_fetch_reach_ddpg_baseline, fig2_fetch_reach_ddpg_episodic" in md
 
 
@@ -95,7 +100,7 @@ def test_an_override_for_the_selected_arms_only_is_accepted(tmp_path, capsys):
   out = str(tmp_path)
   _write(out, "fig2_fetch_reach_ppo_episodic", {(0.4, 0): [0, 1, 1, 1, 1, 1]})
   reproduce.main(["fig2", "--plot-only", "--out", out, "--only", "ppo_episodic", "--set", "ratios=[0.4]"])
-  assert "| PPO episodic 40% | 1 | 1.000 ± 0.000 | 20,000 |" in capsys.readouterr().out
+  assert "| PPO episodic 40% | 1 | 1.000 ± 0.000 | 0.833 ± 0.000 | 20,000 |" in capsys.readouterr().out
   with pytest.raises(SystemExit) as e:
     reproduce.main(["fig2", "--plot-only", "--out", out, "--set", "ratios=[0.4]"])
   assert e.value.code == 2 and "starts.ratio" in capsys.readouterr().err
@@ -119,8 +124,8 @@ def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   assert (base["seeds"], base["seeds_run"], base["final"], base["steps_to_target"], base["full_seeds"]) == (2, 3, 1.0, 75_000, 1)
   assert (epi["seeds"], epi["seeds_run"], epi["final"], epi["steps_to_target"], epi["full_share"]) == (3, 4, 1.0, 50_000, 1.0)
   text = open(md).read()
-  assert "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 75,000 | 50% (1/2) |" in text
-  assert "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 50,000 | 100% (3/3) |" in text
+  assert "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 0.750 ± 0.083 | 75,000 | 50% (1/2) | 50,000 ± 0 |" in text
+  assert "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 0.833 ± 0.000 | 50,000 | 100% (3/3) | 50,000 ± 0 |" in text
 
 
 @pytest.mark.slow

@@ -256,6 +256,9 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
     ax.grid(alpha=0.3)
     if lines:
       ax.legend(loc="lower right")
+    else:
+      ax.text(0.5, 0.5, "not run:\n" + "\n".join(names), ha="center", va="center", transform=ax.transAxes,
+              fontsize=8, color="gray")
   mpl_fig.suptitle(fig.title)
   mpl_fig.tight_layout()
   os.makedirs(out, exist_ok=True)

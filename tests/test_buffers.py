@@ -1,5 +1,6 @@
 """Tests of mjx_starts.buffers: the flat FIFO buffer (paper 4.3.1) and the episodic buffer (4.3.2)."""
 import functools
+import hashlib
 
 import jax
 import jax.numpy as jnp
@@ -407,6 +408,85 @@ def test_episodic_jit_and_vmap_equal_separate():
         assert int(one[4]) == 3  # the branch was admitted
         for a, b in zip(jax.tree.leaves(one), jax.tree.leaves(vout)):
             np.testing.assert_array_equal(np.asarray(b[i]), np.asarray(a))
+
+
+def _fixed_sequence(admission, max_adds):
+    """Four rounds of (add a batch, sample 8) on a 3 x (1 + 2) buffer, from fixed numpy and JAX seeds.
+
+    Rewards are multiples of 1/2, so returns and prefixes are exact in float32 whatever the order of
+    summation; each round's batch mixes new mains, branches from the last round's samples (some of
+    them stale or out of range) and invalid entries. Returns every state and sample, in order.
+    """
+    epi = buffers.episodic(3, 2, T, admission=admission, max_adds=max_adds)
+    add, sample = jax.jit(epi.add_trajectories), jax.jit(epi.sample, static_argnums=2)
+    rng = np.random.RandomState(7)
+    st, t, info, out = epi.init(EPI_EXAMPLE), None, None, []
+    for round_ in range(4):
+        b = 8
+        batch = {
+            "states": {"x": jnp.asarray(rng.normal(size=(b, T, 2)).astype(np.float32))},
+            "rewards": jnp.asarray(rng.randint(-2, 3, size=(b, T)).astype(np.float32) / 2),
+            "length": jnp.asarray(rng.randint(0, T + 2, size=b), jnp.int32),
+            "valid": jnp.asarray(rng.rand(b) < 0.8),
+            "class_id": jnp.full(b, -1, jnp.int32), "traj_id": jnp.zeros(b, jnp.int32),
+            "t0": jnp.zeros(b, jnp.int32), "version": jnp.zeros(b, jnp.int32),
+        }
+        if info is not None:  # the first 5 entries branch from the last samples; one of them stale
+            batch["class_id"] = batch["class_id"].at[:5].set(info["class_id"][:5])
+            batch["traj_id"] = batch["traj_id"].at[:5].set(info["traj_id"][:5])
+            batch["t0"] = batch["t0"].at[:5].set(t[:5])
+            batch["version"] = batch["version"].at[:5].set(info["version"][:5].at[4].add(-1))
+        st = add(st, batch)
+        items, t, info = sample(st, jax.random.key(round_), 8)
+        out.append((st, items, t, info))
+    return epi, out
+
+
+def _digest(tree):
+    h = hashlib.sha256()
+    for leaf in jax.tree.leaves(tree):
+        a = np.asarray(leaf)
+        h.update(f"{a.dtype}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("admission, max_adds, expect", [
+    ("beats_lowest", None, {
+        "ret": [[2.5, 2.5, 2.5], [0.0, 1.0, 0.5], [1.0, 0.0, 0.0]],
+        "length": [[6, 3, 3], [1, 1, 2], [2, 1, 0]],
+        "version": [[3, 4, 4], [1, 4, 2], [1, 2, 1]],
+        "samples": [([2, 1, 1, 1, 1, 2, 2, 1], [0, 0, 0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 1, 1, 0]),
+                    ([1, 0, 2, 0, 0, 2, 1, 0], [2, 0, 0, 0, 0, 0, 0, 0], [1, 1, 1, 3, 2, 1, 0, 3]),
+                    ([1, 1, 0, 1, 1, 0, 2, 0], [2, 1, 0, 2, 1, 2, 0, 1], [1, 0, 2, 0, 0, 2, 1, 1]),
+                    ([0, 0, 0, 0, 1, 2, 1, 0], [0, 1, 1, 1, 1, 0, 1, 0], [1, 0, 2, 2, 0, 0, 0, 1])],
+        "digest": "81bd92563a125996313938d097eda3d674b2c4d485f4f71d89963e84f0914e48"}),
+    ("beats_or_ties_lowest", 4, {
+        "ret": [[-1.5, 0.0, 0.0], [0.0, 1.5, 0.5], [1.0, 0.0, 0.0]],
+        "length": [[4, 0, 0], [1, 2, 2], [2, 1, 1]],
+        "version": [[1, 1, 1], [1, 4, 2], [1, 2, 2]],
+        "samples": [([2, 1, 1, 1, 1, 2, 2, 1], [0, 0, 0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 1, 1, 0]),
+                    ([2, 1, 2, 1, 1, 2, 2, 1], [0, 2, 0, 0, 2, 0, 0, 0], [1, 0, 1, 0, 0, 1, 0, 0]),
+                    ([2, 2, 1, 2, 2, 1, 2, 1], [0, 0, 1, 0, 0, 2, 0, 1], [1, 0, 0, 0, 0, 1, 1, 1]),
+                    ([1, 1, 1, 1, 2, 2, 2, 1], [1, 1, 1, 1, 0, 0, 0, 1], [0, 0, 1, 1, 1, 0, 0, 0])],
+        "digest": "4e5f1003f95c29b560172d38c720997d9f20a473a2bd94a06f06d564a8a1004c"}),
+])
+def test_episodic_fixed_sequence_gives_exactly_the_pinned_arrays(admission, max_adds, expect):
+    """Regression pin: a fixed sequence of adds and samples gives these exact arrays (dtypes included).
+
+    The summaries are readable; the digest covers every leaf of every state and sample. A change here
+    is a change of behaviour, not a refactor.
+    """
+    _, out = _fixed_sequence(admission, max_adds)
+    st, _, t, info = out[-1]
+    got = {
+        "ret": np.asarray(st.ret).tolist(), "length": np.asarray(st.length).tolist(),
+        "version": np.asarray(st.version).tolist(),
+        "samples": [(np.asarray(i["class_id"]).tolist(), np.asarray(i["traj_id"]).tolist(),
+                     np.asarray(tt).tolist()) for _, _, tt, i in out],
+        "digest": _digest(out),
+    }
+    assert got == expect
 
 
 # ------------------------------------------------------------------------------------------

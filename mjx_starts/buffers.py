@@ -1,13 +1,16 @@
 """Starting-state buffers (paper 4.3): a flat FIFO buffer and an episodic, return-selected buffer.
 
-Both are factories returning a NamedTuple of pure functions over an explicit state pytree
-(optax / flashbax style). Sizes and options are static (closed over by the factory, validated once);
-the state holds only arrays. Items are arbitrary pytrees (e.g. simulator snapshots), stored with
+Each is a factory returning a NamedTuple of pure functions over an explicit state pytree
+(optax / flashbax style). Sizes and options are static (validated once by the factory and bound to
+the functions); the state holds only arrays. The episodic buffer's functions are also module-level
+(``episodic_init``, ``episodic_add_trajectories``, ``episodic_sample``, ...), taking the state and
+their options explicitly. Items are arbitrary pytrees (e.g. simulator snapshots), stored with
 extra leading axes. Every function is fixed-shape and safe under ``jax.jit`` and ``jax.vmap``
 (vmap the state and the key to run one buffer per seed).
 """
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple, Optional
 
 import chex
@@ -16,7 +19,9 @@ import jax.numpy as jnp
 
 from mjx_starts import sum_tree
 
-__all__ = ["FlatState", "FlatBuffer", "flat", "EpisodicState", "EpisodicBuffer", "episodic"]
+__all__ = ["FlatState", "FlatBuffer", "flat", "EpisodicState", "EpisodicBuffer", "episodic", "ADMISSIONS",
+           "episodic_init", "episodic_add_trajectories", "episodic_sample", "episodic_probabilities",
+           "episodic_size", "episodic_can_sample"]
 
 PyTree = Any
 
@@ -98,10 +103,10 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
   - ``init(example_item) -> state``: ``example_item`` has no batch axis.
   - ``add(state, items, priorities=None) -> state``: ``items`` leaves [B, ...] overwrite the
     oldest slots in batch order. Items must have the example item's structure and, after B, its
-    leaf shapes (a ``ValueError`` at trace time names the field and both shapes). ``priorities`` are raw TD errors ``delta`` [B] (stored as
-    ``p``); None stores the maximum priority seen so far (1.0 in a fresh buffer). B may exceed
-    ``capacity``: then only the last ``capacity`` items survive, exactly as if added one by one.
-    A uniform buffer ignores ``priorities``.
+    leaf shapes (a ``ValueError`` at trace time names the field and both shapes). ``priorities``
+    are raw TD errors ``delta`` [B] (stored as ``p``); None stores the maximum priority seen so
+    far (1.0 in a fresh buffer). B may exceed ``capacity``: then only the last ``capacity`` items
+    survive, exactly as if added one by one. A uniform buffer ignores ``priorities``.
   - ``sample(state, key, n) -> (items, idx, probs)``: ``n`` static; items leaves [n, ...],
     ``idx`` [n] int32 slots, ``probs`` [n] float32 the probability each slot had per draw
     (``1/size``, or ``p_i / sum p`` from the same float32 tree the draw used). Prioritized draws
@@ -223,6 +228,8 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
 # --------------------------------------------------------------------------------------------
 # Episodic buffer (paper 4.3.2)
 # --------------------------------------------------------------------------------------------
+# Module-level pure functions over an explicit `EpisodicState`; `episodic` validates the options
+# once and binds them. Sizes are read from the state's shapes: M classes, 1 + S slots, T steps.
 
 
 @chex.dataclass
@@ -248,7 +255,7 @@ class EpisodicState:
 
 
 class EpisodicBuffer(NamedTuple):
-  """The pure functions of an episodic buffer (see ``episodic``)."""
+  """The pure functions of an episodic buffer, its options bound (see ``episodic``)."""
 
   init: Callable[[PyTree], EpisodicState]
   add_trajectories: Callable[[EpisodicState, dict], EpisodicState]
@@ -259,6 +266,9 @@ class EpisodicBuffer(NamedTuple):
 
 
 ADMISSIONS = ("beats_lowest", "beats_or_ties_lowest", "free_only")
+
+TRAJECTORY_FIELDS = ("states", "rewards", "length", "valid", "class_id", "traj_id", "t0", "version")
+_INT_FIELDS = ("length", "class_id", "traj_id", "t0", "version")
 
 
 def _eq1(returns: jax.Array, mask: jax.Array, eps: float, axis: int = -1) -> jax.Array:
@@ -280,198 +290,291 @@ def _draw(key: jax.Array, probs: jax.Array) -> jax.Array:
   return jnp.maximum(jnp.minimum(i, last_pos), 0).astype(jnp.int32)
 
 
+def episodic_init(example_item: PyTree, num_main: int, num_sub: int, max_len: int) -> EpisodicState:
+  """An empty episodic buffer.
+
+  Args:
+    example_item: one stored state (any pytree, no batch axis).
+    num_main: M, the number of classes.
+    num_sub: S, sub-trajectory slots per class.
+    max_len: T, the env's time limit.
+
+  Returns:
+    An ``EpisodicState`` with every slot empty; ``states`` leaves [M, 1+S, T, ...].
+  """
+  slots = (num_main, 1 + num_sub)
+  zeros = jnp.zeros(slots + (max_len,), jnp.float32)
+  return EpisodicState(
+      states=_stack_like(example_item, slots + (max_len,)),
+      rewards=zeros, prefix=zeros,
+      length=jnp.zeros(slots, jnp.int32),
+      ret=jnp.zeros(slots, jnp.float32),
+      version=jnp.zeros(slots, jnp.int32),
+      occupied=jnp.zeros(slots, bool),
+  )
+
+
+def _class_best(state: EpisodicState) -> jax.Array:
+  """The best stored return of each class [M] (-inf for an empty class): its Eq. 1 priority."""
+  return jnp.max(jnp.where(state.occupied, state.ret, -jnp.inf), axis=1)
+
+
+def _beats(admission: str, new_return: jax.Array, lowest: jax.Array) -> jax.Array:
+  """Whether a trajectory of ``new_return`` may replace the lowest stored one, under ``admission``."""
+  if admission == "beats_lowest":
+    return new_return > lowest
+  if admission == "beats_or_ties_lowest":
+    return new_return >= lowest
+  return jnp.zeros_like(new_return > lowest)
+
+
+def _check_trajectories(state: EpisodicState, trajs: dict) -> int:
+  """Trace-time shape checks of ``trajs`` against the stored states; returns the batch size B."""
+  where = "episodic.add_trajectories"
+  max_len = state.rewards.shape[-1]
+  missing = [f for f in TRAJECTORY_FIELDS if f not in trajs]
+  if missing:
+    raise ValueError(f"{where}: trajs lacks {', '.join(missing)}; expected the fields {', '.join(TRAJECTORY_FIELDS)}")
+  if jnp.ndim(trajs["valid"]) != 1:
+    raise ValueError(f"{where}: trajs['valid'] has shape {tuple(jnp.shape(trajs['valid']))}; expected (B,)")
+  batch = int(jnp.shape(trajs["valid"])[0])
+  for f in _INT_FIELDS:
+    if tuple(jnp.shape(trajs[f])) != (batch,):
+      raise ValueError(f"{where}: trajs['{f}'] has shape {tuple(jnp.shape(trajs[f]))}; expected ({batch},)")
+  if tuple(jnp.shape(trajs["rewards"])) != (batch, max_len):
+    raise ValueError(f"{where}: trajs['rewards'] has shape {tuple(jnp.shape(trajs['rewards']))}; "
+                     f"expected ({batch}, {max_len}) (B, max_len)")
+  _check_like(where, "trajs['states']", trajs["states"], state.states, 3, (batch, max_len))
+  return batch
+
+
+def _stored_row(state: EpisodicState, entry: dict) -> tuple[dict, jax.Array]:
+  """The row one finished trajectory would be stored as, augmented with its parent's prefix.
+
+  Args:
+    state: the buffer.
+    entry: one entry of ``trajs`` (no batch axis): states leaves [T, ...], rewards [T], and int32
+      or bool scalars length, valid, class_id, traj_id, t0, version.
+
+  Returns:
+    (row, storable). row: states (leaves [T, ...]; positions [0, t0) the parent's, then the
+    entry's own), rewards [T] float32 (0 past the length), prefix [T] float32, length int32
+    (t0 + own length, clipped to T) and ret float32 (sum of rewards). storable: bool, the entry is
+    valid and non-empty and, for a sub trajectory, its parent slot is occupied at the version it
+    was sampled at with t0 inside its length.
+  """
+  num_main, slots = state.length.shape
+  max_len = state.rewards.shape[-1]
+  is_sub = entry["class_id"] >= 0
+  parent = (jnp.clip(entry["class_id"], 0, num_main - 1), jnp.clip(entry["traj_id"], 0, slots - 1))
+  t0 = jnp.where(is_sub, entry["t0"], 0)
+  parent_ok = ((entry["class_id"] < num_main) & (entry["traj_id"] >= 0) & (entry["traj_id"] < slots)
+               & state.occupied[parent] & (state.version[parent] == entry["version"])
+               & (t0 >= 0) & (t0 < state.length[parent]))
+  t0 = jnp.clip(t0, 0, max_len - 1)
+  length = t0 + jnp.clip(entry["length"], 0, max_len - t0)
+  storable = entry["valid"] & (length >= 1) & (~is_sub | parent_ok)
+
+  position = jnp.arange(max_len)
+  from_parent = position < t0
+  own_position = jnp.clip(position - t0, 0, max_len - 1)
+
+  def splice(stored, own):
+    select = from_parent.reshape((max_len,) + (1,) * (own.ndim - 1))
+    return jnp.where(select, stored[parent], own[own_position].astype(stored.dtype))
+
+  rewards = jnp.where(from_parent, state.rewards[parent], entry["rewards"][own_position])
+  rewards = jnp.where(position < length, rewards, 0.0).astype(jnp.float32)
+  row = {"states": jax.tree.map(splice, state.states, entry["states"]), "rewards": rewards,
+         "prefix": jnp.cumsum(rewards) - rewards, "length": length, "ret": jnp.sum(rewards)}
+  return row, storable
+
+
+def _destination(state: EpisodicState, entry_class: jax.Array, new_return: jax.Array,
+                 admission: str) -> tuple[jax.Array, jax.Array, jax.Array]:
+  """Where a trajectory of ``new_return`` goes, and whether ``admission`` lets it in.
+
+  ``entry_class`` is the entry's class_id: -1 for a main, which goes to the first free class,
+  else to the class of the lowest best return; a sub goes to the first free sub slot of its
+  class, else to its lowest-return sub slot. Replacing needs ``_beats``. Returns (class_id, slot,
+  admitted): int32, int32 and bool scalars.
+  """
+  is_sub = entry_class >= 0
+  parent_class = jnp.clip(entry_class, 0, state.length.shape[0] - 1)
+  best = _class_best(state)
+  free_classes = ~state.occupied[:, 0]
+  lowest_class = jnp.argmin(jnp.where(free_classes, jnp.inf, best))
+  main_class = jnp.where(jnp.any(free_classes), jnp.argmax(free_classes), lowest_class)
+  main_admitted = jnp.any(free_classes) | _beats(admission, new_return, best[lowest_class])
+  if state.length.shape[1] > 1:
+    sub_returns = state.ret[parent_class, 1:]
+    free_subs = ~state.occupied[parent_class, 1:]
+    lowest_sub = jnp.argmin(jnp.where(free_subs, jnp.inf, sub_returns))
+    sub_slot = 1 + jnp.where(jnp.any(free_subs), jnp.argmax(free_subs), lowest_sub)
+    sub_admitted = jnp.any(free_subs) | _beats(admission, new_return, state.ret[parent_class, 1 + lowest_sub])
+  else:
+    sub_slot, sub_admitted = jnp.int32(0), jnp.bool_(False)
+  class_id = jnp.where(is_sub, parent_class, main_class)
+  slot = jnp.where(is_sub, sub_slot, 0)
+  return class_id, slot, jnp.where(is_sub, sub_admitted, main_admitted)
+
+
+def _write(state: EpisodicState, class_id: jax.Array, slot: jax.Array, admitted: jax.Array,
+           new_class: jax.Array, row: dict) -> EpisodicState:
+  """Store ``row`` at (class_id, slot) where ``admitted``; a ``new_class`` (an admitted main) first
+  clears the class's sub slots. Every slot written or cleared gets a new version."""
+  def put(stored, new):
+    return stored.at[class_id, slot].set(jnp.where(admitted, new, stored[class_id, slot]))
+
+  cleared = (jnp.arange(state.length.shape[1]) > 0) & new_class
+  occupied = state.occupied.at[class_id].set(state.occupied[class_id] & ~cleared)
+  version = state.version.at[class_id].add(cleared.astype(jnp.int32))
+  return state.replace(
+      states=jax.tree.map(put, state.states, row["states"]),
+      rewards=put(state.rewards, row["rewards"]),
+      prefix=put(state.prefix, row["prefix"]),
+      length=put(state.length, row["length"]),
+      ret=put(state.ret, row["ret"]),
+      version=version.at[class_id, slot].add(admitted.astype(jnp.int32)),
+      occupied=occupied.at[class_id, slot].set(occupied[class_id, slot] | admitted),
+  )
+
+
+def _add_one(state: EpisodicState, entry: dict, admission: str) -> tuple[EpisodicState, None]:
+  """Admit one finished trajectory (a ``lax.scan`` body over the batch)."""
+  row, storable = _stored_row(state, entry)
+  class_id, slot, admitted = _destination(state, entry["class_id"], row["ret"], admission)
+  admitted = storable & admitted
+  return _write(state, class_id, slot, admitted, admitted & (entry["class_id"] < 0), row), None
+
+
+def episodic_add_trajectories(state: EpisodicState, trajs: dict, admission: str = "beats_lowest",
+                              max_adds: Optional[int] = None) -> EpisodicState:
+  """Admit a batch of finished trajectories, one by one in batch order (paper 4.3.2).
+
+  A sub trajectory is stored augmented: positions [0, t0) are its parent's states and rewards,
+  [t0, t0 + length) its own; its length is t0 + length (clipped to T) and its return the parent's
+  reward over [0, t0) plus its own. It is rejected when the parent slot's version changed since
+  sampling (parent replaced or its class cleared), when the parent is empty, or when t0 is outside
+  the parent's [0, length). Entries of total length 0 are ignored.
+
+  Admission: a main goes to the first free class, a sub to the first free sub slot of its class;
+  when none is free, ``"beats_lowest"`` replaces the lowest-return one there if the new return is
+  strictly greater (ties keep the old one), ``"beats_or_ties_lowest"`` also replaces on ties,
+  ``"free_only"`` never replaces. At the main level a class counts by its best return (its Eq. 1
+  priority), so a class whose subs improved on its main is kept. Writing a main clears its class's
+  subs (a new class). The lowest index wins ties in "first free" and "lowest".
+
+  Args:
+    state: the buffer.
+    trajs: a dict batched on a leading axis B: states (leaves [B, T, ...], the finished episode's
+      own states from its first one), rewards [B, T], length [B] int32, valid [B] bool (others are
+      ignored), class_id [B] int32 (-1: a main trajectory from an original start, else the class
+      its start was sampled from), traj_id [B] (the parent's slot in that class), t0 [B] (episodic
+      step of the start in the parent), version [B] (the parent slot's version when sampled;
+      class_id, traj_id, t0 and version as ``episodic_sample`` returns them).
+    admission: one of ``ADMISSIONS``.
+    max_adds: static bound on the valid entries considered per call (the first ones in batch
+      order); None considers all B.
+
+  Returns:
+    The new state. Deterministic: entries are processed in order by a ``lax.scan``.
+
+  Raises:
+    ValueError: at trace time, when a field is missing or has a shape unlike the stored states'
+      (the message names the field, the expected and the given shape).
+  """
+  batch = _check_trajectories(state, trajs)
+  considered = batch if max_adds is None else min(int(max_adds), batch)
+  valid = jnp.asarray(trajs["valid"], bool)
+  order = jnp.argsort(~valid, stable=True)[:considered]  # valid entries first, in batch order
+  entries = {f: jax.tree.map(lambda x: jnp.asarray(x)[order], trajs[f]) for f in TRAJECTORY_FIELDS}
+  for f in _INT_FIELDS:
+    entries[f] = entries[f].astype(jnp.int32)
+  entries["valid"] = entries["valid"].astype(bool)
+  state, _ = jax.lax.scan(functools.partial(_add_one, admission=admission), state, entries)
+  return state
+
+
+def episodic_probabilities(state: EpisodicState, eps: float = 1e-8) -> tuple[jax.Array, jax.Array]:
+  """The Eq. 1 distributions: over classes by their best returns (d over classes) [M], and over
+  the slots of each class by their returns (d within the class) [M, 1+S]; 0 for empty ones."""
+  p_class = _eq1(_class_best(state), state.occupied[:, 0], eps)
+  p_traj = _eq1(state.ret, state.occupied, eps, axis=1)
+  return p_class, p_traj
+
+
+def episodic_sample(state: EpisodicState, key: jax.Array, n: int, eps: float = 1e-8) -> tuple[PyTree, jax.Array, dict]:
+  """Draw ``n`` start states: a class by Eq. 1, a slot in it by Eq. 1, then a step uniformly.
+
+  Args:
+    state: the buffer (meaningless output before ``episodic_can_sample``).
+    key: a PRNG key.
+    n: the number of draws (static).
+    eps: Eq. 1's epsilon.
+
+  Returns:
+    (items, t, info). items: leaves [n, ...]. t: [n] int32, the episodic step, uniform in
+    [0, length). info, each [n]: class_id, traj_id and version (feed back with t0 = t to
+    ``episodic_add_trajectories``), h = T - t (the sub episode's horizon), prefix_return (reward
+    over [0, t)), return (the slot's G), p_class, p_traj and prob = p_class * p_traj / length (the
+    probability of that exact state).
+  """
+  num_main, max_len = state.length.shape[0], state.rewards.shape[-1]
+  key_class, key_slot, key_step = jax.random.split(key, 3)
+  p_class, p_traj = episodic_probabilities(state, eps)
+  class_id = _draw(key_class, jnp.broadcast_to(p_class, (n, num_main)))
+  slot = _draw(key_slot, p_traj[class_id])
+  length = jnp.maximum(state.length[class_id, slot], 1)
+  u = jax.random.uniform(key_step, (n,), jnp.float32)
+  t = jnp.minimum((u * length).astype(jnp.int32), length - 1)
+  items = jax.tree.map(lambda x: x[class_id, slot, t], state.states)
+  p_class, p_traj = p_class[class_id], p_traj[class_id, slot]
+  info = {
+      "class_id": class_id, "traj_id": slot, "version": state.version[class_id, slot], "h": max_len - t,
+      "prefix_return": state.prefix[class_id, slot, t], "return": state.ret[class_id, slot],
+      "p_class": p_class, "p_traj": p_traj, "prob": p_class * p_traj / length.astype(jnp.float32),
+  }
+  return items, t, info
+
+
+def episodic_size(state: EpisodicState) -> jax.Array:
+  """The number of stored trajectories (int32)."""
+  return jnp.sum(state.occupied.astype(jnp.int32))
+
+
+def episodic_can_sample(state: EpisodicState) -> jax.Array:
+  """Whether at least one trajectory is stored (bool)."""
+  return jnp.any(state.occupied)
+
+
 def episodic(num_main: int, num_sub: int, max_len: int, eps: float = 1e-8,
              admission: str = "beats_lowest", max_adds: Optional[int] = None) -> EpisodicBuffer:
   """A hierarchical, return-selected buffer of whole trajectories (paper 4.3.2).
 
   ``num_main`` classes, each one main trajectory (run from an original start) plus up to
   ``num_sub`` sub trajectories branched from states of that class; ``max_len`` = the time limit T.
+  Validates the options and binds them to the module's pure functions:
 
-  ``add_trajectories(state, trajs)``: ``trajs`` is a dict batched on a leading axis B (shapes are
-    checked at trace time: a ``ValueError`` names the field, the expected and the given shape):
-    states [B, T, ...] the finished episode's own states from its first one; rewards [B, T];
-    length [B] int32; valid [B] bool (others are ignored); class_id [B] int32 (-1: a main
-    trajectory from an original start, else the class its start was sampled from); traj_id [B]
-    (slot of the parent within that class); t0 [B] (episodic step of the start in the parent);
-    version [B] (parent slot's version when sampled; all from ``sample``'s info).
-    A sub trajectory is stored augmented (paper 4.3.2): positions [0, t0) are the parent's states
-    and rewards, [t0, t0 + length) its own; its length is t0 + length (clipped to T) and its
-    return the parent's reward over [0, t0) plus its own. It is rejected when the parent slot's
-    version changed since sampling (parent replaced or its class cleared), when the parent is
-    empty, or when t0 is outside the parent's [0, length). Entries of total length 0 are ignored.
-    Admission (``admission``): a main goes to the first free class, a sub to the first free sub
-    slot of its class; when none is free, ``"beats_lowest"`` (default) replaces the lowest-return
-    one there if the new return is strictly greater (ties keep the old one),
-    ``"beats_or_ties_lowest"`` also replaces on ties, ``"free_only"`` never replaces. At the main
-    level a class counts by its best return (its Eq. 1 priority), so a class whose subs improved
-    on its main is kept. Writing a main clears its class's subs (a new class). Lowest-index wins
-    ties in "first free" and "lowest". Entries are processed one by one in batch order
-    (``lax.scan``), so results are deterministic; at most ``max_adds`` (static; default None = B,
-    all of them) valid entries per call are considered, the first ones in batch order.
-
-  ``sample(state, key, n) -> (items, t, info)``: a class by Eq. 1 over class best returns (d over
-    classes), a slot within it by Eq. 1 over its stored returns (d within the class), then a
-    position t uniform in [0, length). items: leaves [n, ...]; t [n] int32; info: class_id,
-    traj_id, version (feed back with t0 = t to ``add_trajectories``), h = T - t (the sub
-    episode's horizon), prefix_return (reward over [0, t)), return (the slot's G), p_class,
-    p_traj and prob = p_class * p_traj / length (probability of that exact state). Meaningless
-    before ``can_sample``.
-  ``size(state)``: stored trajectories; ``can_sample``: size >= 1.
-  ``probabilities(state) -> (p_class [M], p_traj [M, 1+S])``: the Eq. 1 distributions.
+  - ``init(example_item) -> state``: ``episodic_init``.
+  - ``add_trajectories(state, trajs) -> state``: ``episodic_add_trajectories`` (its docstring lists
+    the fields of ``trajs``), with ``admission`` and ``max_adds``.
+  - ``sample(state, key, n) -> (items, t, info)``: ``episodic_sample`` with ``eps``.
+  - ``size(state)``: stored trajectories; ``can_sample(state)``: size >= 1.
+  - ``probabilities(state) -> (p_class [M], p_traj [M, 1+S])``: ``episodic_probabilities``.
   """
-  m, s_sub, T = int(num_main), int(num_sub), int(max_len)
-  if m < 1 or s_sub < 0 or T < 1:
-    raise ValueError(f"need num_main >= 1, num_sub >= 0, max_len >= 1; got {m}, {s_sub}, {T}")
+  num_main, num_sub, max_len = int(num_main), int(num_sub), int(max_len)
+  if num_main < 1 or num_sub < 0 or max_len < 1:
+    raise ValueError(f"need num_main >= 1, num_sub >= 0, max_len >= 1; got {num_main}, {num_sub}, {max_len}")
   if admission not in ADMISSIONS:
     raise ValueError(f"admission must be one of {ADMISSIONS}, got {admission!r}")
   if not eps > 0:
     raise ValueError(f"eps must be > 0, got {eps}")
-  slots = 1 + s_sub
-
-  def beats(new, low):
-    if admission == "beats_lowest":
-      return new > low
-    if admission == "beats_or_ties_lowest":
-      return new >= low
-    return jnp.zeros_like(new > low)
-
-  def init(example_item):
-    z = jnp.zeros((m, slots, T), jnp.float32)
-    return EpisodicState(
-        states=_stack_like(example_item, (m, slots, T)),
-        rewards=z, prefix=z,
-        length=jnp.zeros((m, slots), jnp.int32),
-        ret=jnp.zeros((m, slots), jnp.float32),
-        version=jnp.zeros((m, slots), jnp.int32),
-        occupied=jnp.zeros((m, slots), bool),
-    )
-
-  def class_best(st):
-    return jnp.max(jnp.where(st.occupied, st.ret, -jnp.inf), axis=1)
-
-  def add_one(st, e):
-    is_sub = e["class_id"] >= 0
-    pc = jnp.clip(e["class_id"], 0, m - 1)
-    ps = jnp.clip(e["traj_id"], 0, slots - 1)
-    t0 = jnp.where(is_sub, e["t0"], 0)
-    parent_ok = ((e["class_id"] < m) & (e["traj_id"] >= 0) & (e["traj_id"] < slots)
-                 & st.occupied[pc, ps] & (st.version[pc, ps] == e["version"])
-                 & (t0 >= 0) & (t0 < st.length[pc, ps]))
-    t0 = jnp.clip(t0, 0, T - 1)
-    own = jnp.clip(e["length"], 0, T - t0)
-    length = t0 + own
-    ok = e["valid"] & (length >= 1) & (~is_sub | parent_ok)
-
-    pos = jnp.arange(T)
-    from_parent = pos < t0
-    own_pos = jnp.clip(pos - t0, 0, T - 1)
-
-    def assemble(parent, mine):
-      sel = from_parent.reshape((T,) + (1,) * (mine.ndim - 1))
-      return jnp.where(sel, parent[pc, ps], mine[own_pos].astype(parent.dtype))
-
-    row_states = jax.tree.map(assemble, st.states, e["states"])
-    row_rew = jnp.where(from_parent, st.rewards[pc, ps], e["rewards"][own_pos])
-    row_rew = jnp.where(pos < length, row_rew, 0.0).astype(jnp.float32)
-    row_prefix = jnp.cumsum(row_rew) - row_rew
-    g = jnp.sum(row_rew)
-
-    # Main level: the classes, each worth its best return.
-    best = class_best(st)
-    main_free = ~st.occupied[:, 0]
-    low_c = jnp.argmin(jnp.where(main_free, jnp.inf, best))
-    main_c = jnp.where(jnp.any(main_free), jnp.argmax(main_free), low_c)
-    main_admit = jnp.any(main_free) | beats(g, best[low_c])
-    # Sub level: the class's sub slots.
-    if s_sub:
-      sub_free = ~st.occupied[pc, 1:]
-      low_s = jnp.argmin(jnp.where(sub_free, jnp.inf, st.ret[pc, 1:]))
-      sub_s = 1 + jnp.where(jnp.any(sub_free), jnp.argmax(sub_free), low_s)
-      sub_admit = jnp.any(sub_free) | beats(g, st.ret[pc, 1 + low_s])
-    else:
-      sub_s, sub_admit = jnp.int32(0), jnp.bool_(False)
-
-    c = jnp.where(is_sub, pc, main_c)
-    s = jnp.where(is_sub, sub_s, 0)
-    admit = ok & jnp.where(is_sub, sub_admit, main_admit)
-
-    def put(buf, row):
-      return buf.at[c, s].set(jnp.where(admit, row, buf[c, s]))
-
-    clear = admit & ~is_sub  # a new main starts a new class: drop the old class's subs
-    sub_mask = (jnp.arange(slots) > 0) & clear
-    occupied = st.occupied.at[c].set(st.occupied[c] & ~sub_mask)
-    version = st.version.at[c].add(sub_mask.astype(jnp.int32))
-    st = st.replace(
-        states=jax.tree.map(put, st.states, row_states),
-        rewards=put(st.rewards, row_rew),
-        prefix=put(st.prefix, row_prefix),
-        length=put(st.length, length),
-        ret=put(st.ret, g),
-        version=version.at[c, s].add(admit.astype(jnp.int32)),
-        occupied=occupied.at[c, s].set(occupied[c, s] | admit),
-    )
-    return st, None
-
-  def check(st, trajs):
-    """Trace-time shape checks of ``trajs`` against the stored states; returns B."""
-    where = "episodic.add_trajectories"
-    fields = ("states", "rewards", "length", "valid", "class_id", "traj_id", "t0", "version")
-    missing = [f for f in fields if f not in trajs]
-    if missing:
-      raise ValueError(f"{where}: trajs lacks {', '.join(missing)}; expected the fields {', '.join(fields)}")
-    if jnp.ndim(trajs["valid"]) != 1:
-      raise ValueError(f"{where}: trajs['valid'] has shape {tuple(jnp.shape(trajs['valid']))}; expected (B,)")
-    b = int(jnp.shape(trajs["valid"])[0])
-    for f in ("length", "class_id", "traj_id", "t0", "version"):
-      if tuple(jnp.shape(trajs[f])) != (b,):
-        raise ValueError(f"{where}: trajs['{f}'] has shape {tuple(jnp.shape(trajs[f]))}; expected ({b},)")
-    if tuple(jnp.shape(trajs["rewards"])) != (b, T):
-      raise ValueError(f"{where}: trajs['rewards'] has shape {tuple(jnp.shape(trajs['rewards']))}; "
-                       f"expected ({b}, {T}) (B, max_len)")
-    _check_like(where, "trajs['states']", trajs["states"], st.states, 3, (b, T))
-    return b
-
-  def add_trajectories(st, trajs):
-    b = check(st, trajs)
-    k = b if max_adds is None else min(int(max_adds), b)
-    valid = jnp.asarray(trajs["valid"], bool)
-    order = jnp.argsort(~valid, stable=True)[:k]  # valid entries first, in batch order
-    fields = ("states", "rewards", "length", "valid", "class_id", "traj_id", "t0", "version")
-    xs = {f: jax.tree.map(lambda x: jnp.asarray(x)[order], trajs[f]) for f in fields}
-    for f in ("length", "class_id", "traj_id", "t0", "version"):
-      xs[f] = xs[f].astype(jnp.int32)
-    xs["valid"] = xs["valid"].astype(bool)
-    st, _ = jax.lax.scan(add_one, st, xs)
-    return st
-
-  def probabilities(st):
-    p_class = _eq1(class_best(st), st.occupied[:, 0], eps)
-    p_traj = _eq1(st.ret, st.occupied, eps, axis=1)
-    return p_class, p_traj
-
-  def sample(st, key, n):
-    k_c, k_s, k_t = jax.random.split(key, 3)
-    p_class, p_traj = probabilities(st)
-    c = _draw(k_c, jnp.broadcast_to(p_class, (n, m)))
-    s = _draw(k_s, p_traj[c])
-    length = jnp.maximum(st.length[c, s], 1)
-    u = jax.random.uniform(k_t, (n,), jnp.float32)
-    t = jnp.minimum((u * length).astype(jnp.int32), length - 1)
-    items = jax.tree.map(lambda x: x[c, s, t], st.states)
-    pc, ps = p_class[c], p_traj[c, s]
-    info = {
-        "class_id": c, "traj_id": s, "version": st.version[c, s], "h": T - t,
-        "prefix_return": st.prefix[c, s, t], "return": st.ret[c, s],
-        "p_class": pc, "p_traj": ps, "prob": pc * ps / length.astype(jnp.float32),
-    }
-    return items, t, info
-
-  def size(st):
-    return jnp.sum(st.occupied.astype(jnp.int32))
-
-  def can_sample(st):
-    return jnp.any(st.occupied)
-
-  return EpisodicBuffer(init=init, add_trajectories=add_trajectories, sample=sample,
-                        size=size, can_sample=can_sample, probabilities=probabilities)
+  return EpisodicBuffer(
+      init=functools.partial(episodic_init, num_main=num_main, num_sub=num_sub, max_len=max_len),
+      add_trajectories=functools.partial(episodic_add_trajectories, admission=admission, max_adds=max_adds),
+      sample=functools.partial(episodic_sample, eps=eps),
+      size=episodic_size,
+      can_sample=episodic_can_sample,
+      probabilities=functools.partial(episodic_probabilities, eps=eps),
+  )

@@ -3,8 +3,8 @@
     python benchmarks/buffers.py            # capacities 2^14..2^20, batches 256..4096
     python benchmarks/buffers.py --quick    # a small subset (about a minute on 2 CPU cores)
 
-Each op is jitted on its own (state donated, as a training loop would), timed with
-``block_until_ready`` and reported as the median of ``--repeats`` calls after a warm-up; ``fused``
+Each op is jitted on its own (state donated, as a training loop would) and timed by
+``mjx_starts.timing.median_seconds`` (the median of ``--repeats`` calls after a warm-up); ``fused``
 is add + sample + update_priorities inside one jit, which is how training uses the buffer. The item
 is a small MJX-like snapshot (qpos, qvel, qacc_warmstart [9], ctrl [4], goal [3], time, t: 35
 float32 + 1 int32). flashbax (a benchmark-only dependency, ``pip install flashbax==0.1.3
@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
-import time
 
 from mjx_starts import runtime  # noqa: E402
 
@@ -26,7 +24,7 @@ runtime.configure()
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from mjx_starts import buffers, sum_tree  # noqa: E402
+from mjx_starts import buffers, sum_tree, timing  # noqa: E402
 
 try:
     import flashbax  # noqa: E402
@@ -48,19 +46,6 @@ def batch_items(key, b):
             for kk, (k, v) in zip(keys, EXAMPLE.items())}
 
 
-def timeit(fn, args_fn, repeats):
-    """Median seconds of ``fn(*args_fn())`` (args made fresh per call, outside the timing)."""
-    jax.block_until_ready(fn(*args_fn()))
-    times = []
-    for _ in range(repeats):
-        args = args_fn()
-        jax.block_until_ready(args)
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def jit_donating(fn):
     """jit with the state (first argument) donated, so updates happen in place."""
     return jax.jit(fn, donate_argnums=0)
@@ -79,7 +64,7 @@ def time_ops(init, add, sample, update, fused, fill_calls, repeats, key):
     holder = Stateful(init(EXAMPLE))
     for i in range(fill_calls):  # fill the buffer once
         holder.state = add(holder.state, i)
-    res = {"init": timeit(init, lambda: (EXAMPLE,), repeats)}
+    res = {"init": timing.median_seconds(init, lambda: (EXAMPLE,), repeats)}
 
     def step_add():
         holder.state = add(holder.state, 0)
@@ -93,12 +78,12 @@ def time_ops(init, add, sample, update, fused, fill_calls, repeats, key):
         holder.state, out = fused(holder.state, k)
         return out
 
-    res["add"] = timeit(step_add, lambda: (), repeats)
+    res["add"] = timing.median_seconds(step_add, lambda: (), repeats)
     keys = iter(jax.random.split(key, 10 * repeats + 10))
-    res["sample"] = timeit(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
+    res["sample"] = timing.median_seconds(lambda k: sample(holder.state, k), lambda: (next(keys),), repeats)
     idx = sample(holder.state, next(keys))[1]
-    res["update"] = timeit(step_update, lambda: (), repeats)
-    res["fused"] = timeit(step_fused, lambda: (next(keys),), repeats)
+    res["update"] = timing.median_seconds(step_update, lambda: (), repeats)
+    res["fused"] = timing.median_seconds(step_fused, lambda: (next(keys),), repeats)
     return res
 
 
@@ -153,7 +138,7 @@ def bench_tree_set(cap, b, repeats, key):
             holder.state = fn(holder.state, idx, vals)
             return holder.state
 
-        out[method] = timeit(step, lambda: (), repeats)
+        out[method] = timing.median_seconds(step, lambda: (), repeats)
     return out
 
 

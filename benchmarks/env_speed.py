@@ -12,14 +12,14 @@ state).
     python benchmarks/env_speed.py --rates                  # random/zero-policy success rates, no timing
     python benchmarks/env_speed.py --rates --envs fetch_reach_joints
 
-Time per call is the best of ``--repeats`` runs of ``--steps`` steps after one compile run.
+Time per call of ``--steps`` steps: the median of ``--repeats`` calls after a warm-up call that
+compiles (``mjx_starts.timing.median_seconds``).
 """
 from __future__ import annotations
 
 import argparse
 import os
 import sys
-import time
 
 from mjx_starts import runtime  # noqa: E402
 
@@ -30,6 +30,8 @@ import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from mjx_starts import timing  # noqa: E402
+
 
 def make_env(name: str):
   if name == "halfcheetah":
@@ -39,8 +41,8 @@ def make_env(name: str):
   return envs.make(name)
 
 
-def mjx_steps_per_s(env, num_envs: int, steps: int, repeats: int) -> tuple[float, float]:
-  """(env steps/s, compile+first-run seconds) for ``num_envs`` vmapped envs in one ``lax.scan``."""
+def mjx_steps_per_s(env, num_envs: int, steps: int, repeats: int) -> float:
+  """Env steps/s of ``num_envs`` vmapped envs in one ``lax.scan`` of ``steps`` steps."""
   reset = jax.jit(jax.vmap(env.reset))
 
   @jax.jit
@@ -51,19 +53,13 @@ def mjx_steps_per_s(env, num_envs: int, steps: int, repeats: int) -> tuple[float
     return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
 
   state = reset(jax.random.split(jax.random.PRNGKey(0), num_envs))
-  t0 = time.perf_counter()
-  state = jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
-  first = time.perf_counter() - t0
-  best = np.inf
-  for r in range(repeats):
-    t0 = time.perf_counter()
-    state = jax.block_until_ready(run(state, jax.random.PRNGKey(2 + r)))
-    best = min(best, time.perf_counter() - t0)
-  return num_envs * steps / best, first
+  keys = iter(jax.random.split(jax.random.PRNGKey(1), repeats + 1))
+  return num_envs * steps / timing.median_seconds(run, lambda: (state, next(keys)), repeats)
 
 
-def native_steps_per_s(env, seconds: float = 2.0) -> float:
-  """Env steps/s of native MuJoCo on one core: ``n_substeps`` × ``mj_step`` with random ctrl."""
+def native_steps_per_s(env, repeats: int, steps: int = 5000) -> float:
+  """Env steps/s of native MuJoCo on one core: ``n_substeps`` × ``mj_step`` with random ctrl,
+  ``steps`` env steps per timed call."""
   model = env.mj_model if hasattr(env, "mj_model") else env.sys.mj_model
   n_sub = int(getattr(env, "n_substeps", getattr(env, "_n_frames", 1)))
   data = mujoco.MjData(model)
@@ -73,16 +69,14 @@ def native_steps_per_s(env, seconds: float = 2.0) -> float:
   lim = model.actuator_ctrllimited.astype(bool)
   lo, hi = np.where(lim, lo, -1.0), np.where(lim, hi, 1.0)
   ctrls = rng.uniform(lo, hi, size=(1000, model.nu))
-  n, t0 = 0, time.perf_counter()
-  while time.perf_counter() - t0 < seconds:
-    for i in range(1000):
-      data.ctrl[:] = ctrls[i]
+  def run():
+    for i in range(steps):
+      data.ctrl[:] = ctrls[i % 1000]
       for _ in range(n_sub):
         mujoco.mj_step(model, data)
       if i % 200 == 199:  # keep the arm in its range of motion, as episodes do
         mujoco.mj_resetData(model, data)
-    n += 1000
-  return n / (time.perf_counter() - t0)
+  return steps / timing.median_seconds(run, repeats=repeats)
 
 
 def brax_substeps(env) -> int:
@@ -122,7 +116,7 @@ def main(argv=None) -> int:
   p.add_argument("--envs", default="fetch_reach,fetch_reach_joints,thrower,halfcheetah")
   p.add_argument("--num-envs", default="1,64", help="comma-separated env counts, e.g. 1,64,4096")
   p.add_argument("--steps", type=int, default=100, help="scan length per timed call")
-  p.add_argument("--repeats", type=int, default=3)
+  p.add_argument("--repeats", type=int, default=5, help="timed calls per measurement (the median is reported)")
   p.add_argument("--no-native", action="store_true")
   p.add_argument("--rates", action="store_true", help="print random/zero-policy success rates and exit")
   p.add_argument("--episodes", type=int, default=4096, help="episodes per policy for --rates")
@@ -137,7 +131,7 @@ def main(argv=None) -> int:
   dev = jax.devices()[0]
   print(f"# jax {jax.__version__} on {dev.platform} ({dev.device_kind}), mujoco {mujoco.__version__}, "
         f"{os.cpu_count()} CPU cores; XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}")
-  print(f"# env steps/s, uniform-random actions, jit(lax.scan) of {args.steps} steps, best of {args.repeats}")
+  print(f"# env steps/s, uniform-random actions, jit(lax.scan) of {args.steps} steps, median of {args.repeats}")
   header = f"{'env':18s} {'substeps':>8s} " + " ".join(f"{f'{n} envs':>12s}" for n in counts)
   header += f" {'native 1 core':>14s}" if not args.no_native else ""
   print(header)
@@ -145,10 +139,10 @@ def main(argv=None) -> int:
     env = make_env(name)
     row = f"{name:18s} {brax_substeps(env):8d} "
     for n in counts:
-      sps, _ = mjx_steps_per_s(env, n, args.steps, args.repeats)
+      sps = mjx_steps_per_s(env, n, args.steps, args.repeats)
       row += f" {sps:12,.0f}"
     if not args.no_native:
-      row += f" {native_steps_per_s(env):14,.0f}"
+      row += f" {native_steps_per_s(env, args.repeats):14,.0f}"
     print(row, flush=True)
   return 0
 

@@ -12,13 +12,12 @@ of 8 that keeps at least 42 with probability 0.95 under the rate's uncertainty a
 """
 import argparse
 import os
-import time
 
 from mjx_starts import runtime
 
 runtime.configure()  # XLA:CPU flags before JAX starts (mjx_starts/runtime.py)
 
-from mjx_starts import plots, reproduce, runner
+from mjx_starts import plots, reproduce, runner, timing
 
 
 def main():
@@ -31,13 +30,12 @@ def main():
   for name in reproduce.arms(fig):
     cfg = reproduce.load_config(name, (f"num_seeds={args.seeds}", f"seed={args.first_seed}",
                                        f"total_steps={fig.hit_within}", "eval.episodes=1", "checkpoint_every=0"))
-    t0 = time.time()
-    folder, _ = runner.run(cfg, args.out, progress=False)
+    wall, (folder, _) = timing.wall_seconds(lambda: runner.run(cfg, args.out, progress=False))
     rows = plots.load(os.path.join(folder, "metrics.jsonl"))
     hits = len(reproduce.hit_runs(rows, fig.hit_within))
     need = reproduce.seeds_needed(hits, args.seeds, fig.keep) if hits else None
     print(f"{name}: {hits}/{args.seeds} seeds hit within {fig.hit_within:,} steps; "
-          f"seeds to keep {fig.keep} with probability 0.95: {need}; {time.time() - t0:.0f} s", flush=True)
+          f"seeds to keep {fig.keep} with probability 0.95: {need}; {wall:.0f} s", flush=True)
 
 
 if __name__ == "__main__":

@@ -30,8 +30,6 @@ import dataclasses
 import functools
 import json
 import os
-import sys
-import time
 
 from mjx_starts import runtime  # noqa: E402
 
@@ -42,7 +40,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
-from mjx_starts import config, ppo  # noqa: E402
+from mjx_starts import config, ppo, timing  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -154,9 +152,7 @@ def run_ours(h: Preset, variant: str, seeds: int, deterministic_eval: bool) -> d
   env.episode_length = h.episode_length
   algo = ppo.make(cfg, env)
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
-  t0 = time.perf_counter()
-  _, m = jax.block_until_ready(jax.jit(jax.vmap(algo.train))(keys))
-  wall = time.perf_counter() - t0
+  wall, (_, m) = timing.wall_seconds(lambda: jax.jit(jax.vmap(algo.train))(keys))
   m = jax.tree.map(np.asarray, m)
   return {"steps": m["steps"][0].tolist(), "returns": m["eval_return"].T.tolist(), "wall_s": wall,
           "policy_scale": m["policy_scale"].mean(0).tolist(), "entropy": m["entropy"].mean(0).tolist(),
@@ -175,8 +171,7 @@ def run_brax(h: Preset, seeds: int, deterministic_eval: bool) -> dict:
   curves, walls, steps = [], [], []
   for seed in range(seeds):
     points = []
-    t0 = time.perf_counter()
-    brax_train.train(
+    wall, _ = timing.wall_seconds(lambda: brax_train.train(
         environment=env, num_timesteps=h.num_timesteps, num_evals=h.num_evals, reward_scaling=h.reward_scaling,
         episode_length=h.episode_length, normalize_observations=True, action_repeat=1,
         unroll_length=h.unroll_length, num_minibatches=h.num_minibatches,
@@ -184,8 +179,8 @@ def run_brax(h: Preset, seeds: int, deterministic_eval: bool) -> dict:
         entropy_cost=h.entropy_cost, num_envs=h.num_envs, batch_size=h.batch_size, seed=seed,
         num_eval_envs=h.num_eval_envs, deterministic_eval=deterministic_eval, network_factory=factory,
         progress_fn=lambda step, metrics: points.append((int(step), float(metrics["eval/episode_reward"])))
-        if "eval/episode_reward" in metrics else None)
-    walls.append(time.perf_counter() - t0)
+        if "eval/episode_reward" in metrics else None))
+    walls.append(wall)
     steps = [s for s, _ in points]
     curves.append([r for _, r in points])
     print(f"  brax seed {seed}: {walls[-1]:.0f} s, " + ", ".join(f"{s:,}: {r:.1f}" for s, r in points), flush=True)

@@ -1,11 +1,12 @@
 """Cost of reset-by-scatter: env steps/s of a plain vmapped `env.step` against `Restarter.step`
 (auto-reset from the start pools), without and with a full flat prioritized start buffer at the ratio
 nearest 0.1 that the env count realises (6 of 64 slots) and horizon 10 (buffer slots restart every 10 steps).
+Each is the median of `--repeats` calls of one `jit(lax.scan)` of `--steps` steps after a warm-up
+(`mjx_starts.timing.median_seconds`).
 
-  python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200]
+  python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200] [--repeats 5]
 """
 import argparse
-import time
 
 from mjx_starts import runtime  # noqa: E402
 
@@ -14,17 +15,7 @@ runtime.configure()
 import jax
 
 import envs
-from mjx_starts import buffers, restarts
-
-
-def _time(fn, carry, keys):
-  jax.block_until_ready(fn(carry, keys))
-  best = float("inf")
-  for _ in range(3):
-    t = time.perf_counter()
-    jax.block_until_ready(fn(carry, keys))
-    best = min(best, time.perf_counter() - t)
-  return best
+from mjx_starts import buffers, restarts, timing
 
 
 def main():
@@ -32,6 +23,7 @@ def main():
   ap.add_argument("--env", default="fetch_reach")
   ap.add_argument("--envs", type=int, default=64)
   ap.add_argument("--steps", type=int, default=200)
+  ap.add_argument("--repeats", type=int, default=5, help="timed calls per measurement (the median is reported)")
   args = ap.parse_args()
   env, n = envs.make(args.env), args.envs
   keys = jax.random.split(jax.random.PRNGKey(1), args.steps)
@@ -42,7 +34,8 @@ def main():
   @jax.jit
   def plain(state, keys):
     return jax.lax.scan(lambda s, k: (jax.vmap(env.step)(s, actions(k)), None), state, keys)[0]
-  t_plain = _time(plain, jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n)), keys)
+  start = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
+  t_plain = timing.median_seconds(plain, lambda: (start, keys), args.repeats)
 
   rows = [("plain vmapped env.step (no resets)", t_plain)]
   slots = round(0.1 * n)  # slots mode restarts whole env slots: the ratio nearest 0.1 that n envs realise
@@ -64,9 +57,9 @@ def main():
         rs, _, b = r.step(rs, actions(k), b, ratio, 10**9)
         return (rs, b), None
       return jax.lax.scan(body, carry, keys)[0]
-    rows.append((name, _time(run, (rs, bstate), keys)))
+    rows.append((name, timing.median_seconds(run, lambda: ((rs, bstate), keys), args.repeats)))
 
-  print(f"{args.env}, {n} envs, {args.steps} steps, {jax.devices()[0].device_kind}")
+  print(f"{args.env}, {n} envs, {args.steps} steps, {jax.devices()[0].device_kind}, median of {args.repeats}")
   for name, t in rows:
     print(f"  {name:48s} {n * args.steps / t:>10,.0f} env steps/s   x{t_plain / t:.2f} of plain")
 

@@ -6,13 +6,16 @@
   (d) `brax.training` PPO (with a shim for the removed `jax.device_put_replicated`).
 For b, c, d: training steps/s with evaluation excluded, and the wall-clock of a whole run of
 `--steps` steps with 3 evaluations, compile included. Prints the ratios b/d, c/b, b/a, wall(b)/wall(d).
+Steps/s of a and b, c: the median of `--repeats` calls after a warm-up (`mjx_starts.timing`), of 1000
+random steps (a) or of one chunk's iterations without its evaluation (b, c); d: Brax's own
+`training/sps` of its training epochs after the first (which compiles), their median.
 
-  python benchmarks/throughput.py [--parts abc|d] [--envs 2048] [--steps 8500000]
+  python benchmarks/throughput.py [--parts abc|d] [--envs 2048] [--steps 8500000] [--repeats 3]
 """
 import argparse
 import json
 import os
-import time
+import statistics
 
 from mjx_starts import runtime
 
@@ -24,12 +27,12 @@ import jax
 import jax.numpy as jnp
 
 import envs
-from mjx_starts import config, ppo
+from mjx_starts import config, ppo, timing
 
 UNROLL, BATCH, MINIBATCHES, EPOCHS = 20, 512, 32, 8  # Brax PPO halfcheetah
 
 
-def raw(env, n, steps=1000):
+def raw(env, n, repeats, steps=1000):
   state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
 
   @jax.jit
@@ -38,14 +41,12 @@ def raw(env, n, steps=1000):
       a = jax.random.uniform(k, (n, env.action_size), minval=-1, maxval=1)
       return jax.vmap(env.step)(s, a), None
     return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
-  jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
-  t = time.perf_counter()
-  jax.block_until_ready(run(state, jax.random.PRNGKey(2)))
-  return n * steps / (time.perf_counter() - t)
+  keys = iter(jax.random.split(jax.random.PRNGKey(1), repeats + 1))
+  return n * steps / timing.median_seconds(run, lambda: (state, next(keys)), repeats)
 
 
-def ours(n, steps, buffer: bool):
-  unroll = UNROLL * BATCH * MINIBATCHES // n  # Brax collects batch*minibatches sequences of UNROLL steps
+def ours(n, steps, buffer: bool, batch: int, repeats: int):
+  unroll = UNROLL * batch * MINIBATCHES // n  # Brax collects batch*minibatches sequences of UNROLL steps
   per_iter = n * unroll
   iters = -(-steps // (3 * per_iter))
   # The fast presets hold the PPO settings (Brax parity: nets, tanh-normal, GAE segments, ...); c adds the
@@ -57,45 +58,39 @@ def ours(n, steps, buffer: bool):
       # with a buffer, the ratio nearest 0.1 that n env slots realise exactly (205/2048 at 2048 envs)
       *((f"starts.ratio={round(0.1 * n) / n!r}",) if buffer else ())))
   env = envs.make(cfg.env)
-  t0 = time.perf_counter()
-  algo = ppo.make(cfg, env)
-  init, chunk, iterate = jax.jit(algo.init), jax.jit(algo.chunk, donate_argnums=0), jax.jit(algo.iterate)
-  ts = init(jax.random.PRNGKey(0))
-  for _ in range(algo.num_chunks):
-    ts, m = chunk(ts)
-    jax.block_until_ready(m)
-  wall = time.perf_counter() - t0
-  done = int(m["steps"])
-  # Steps/s without evaluation: time `iterate` (compiled separately, warmed up first) from the end state.
-  ts, _ = iterate(ts)
-  jax.block_until_ready(ts)
-  t = time.perf_counter()
-  ts, _ = iterate(ts)
-  jax.block_until_ready(ts)
-  sps = iters * per_iter / (time.perf_counter() - t)
-  return {"sps": sps, "wall": wall, "steps": done, "eval_return": float(m["eval_return"])}
+
+  def whole_run():
+    algo = ppo.make(cfg, env)
+    chunk = jax.jit(algo.chunk, donate_argnums=0)
+    ts = jax.jit(algo.init)(jax.random.PRNGKey(0))
+    for _ in range(algo.num_chunks):
+      ts, m = jax.block_until_ready(chunk(ts))
+    return algo, ts, m
+  wall, (algo, ts, m) = timing.wall_seconds(whole_run)
+  # Steps/s without evaluation: `iterate` (one chunk's iterations, compiled separately) from the end state.
+  sps = iters * per_iter / timing.median_seconds(jax.jit(algo.iterate), lambda: (ts,), repeats)
+  return {"sps": sps, "wall": wall, "steps": int(m["steps"]), "eval_return": float(m["eval_return"])}
 
 
-def brax_ppo(n, steps):
+def brax_ppo(n, steps, batch: int):
   if not hasattr(jax, "device_put_replicated"):  # removed from JAX; Brax PPO still calls it
     jax.device_put_replicated = lambda x, devices: jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x)
   from brax import envs as brax_envs
   from brax.training.agents.ppo import train as brax_train
-  times, sps = [time.perf_counter()], []
+  sps = []
 
   def progress(step, metrics):
-    times.append(time.perf_counter())
     if "training/sps" in metrics:
       sps.append(float(metrics["training/sps"]))
   env = brax_envs.get_environment("halfcheetah", backend="mjx")
-  t0 = time.perf_counter()
-  _, _, metrics = brax_train.train(
+  wall, (_, _, metrics) = timing.wall_seconds(lambda: brax_train.train(
       environment=env, num_timesteps=steps, num_evals=3, reward_scaling=1, episode_length=1000,
       normalize_observations=True, action_repeat=1, unroll_length=UNROLL, num_minibatches=MINIBATCHES,
       num_updates_per_batch=EPOCHS, discounting=0.95, learning_rate=6e-4, entropy_cost=1e-2,
-      num_envs=n, batch_size=BATCH, seed=0, progress_fn=progress)
-  wall = time.perf_counter() - t0
-  return {"sps": max(sps) if sps else float("nan"), "wall": wall, "steps": steps,
+      num_envs=n, batch_size=batch, seed=0, progress_fn=progress))
+  # Brax times each training epoch itself; the first one compiles, as our warm-up call does.
+  warm = sps[1:] or sps
+  return {"sps": statistics.median(warm) if warm else float("nan"), "wall": wall, "steps": steps,
           "eval_return": float(metrics.get("eval/episode_reward", float("nan")))}
 
 
@@ -105,23 +100,22 @@ def main():
   ap.add_argument("--envs", type=int, default=2048)
   ap.add_argument("--steps", type=int, default=8_500_000)
   ap.add_argument("--json", default=None)
-  ap.add_argument("--batch", type=int, default=512, help="Brax batch_size (smaller only for a CPU smoke test)")
+  ap.add_argument("--batch", type=int, default=BATCH, help="Brax batch_size (smaller only for a CPU smoke test)")
+  ap.add_argument("--repeats", type=int, default=3, help="timed calls per steps/s measurement (the median)")
   args = ap.parse_args()
-  global BATCH
-  BATCH = args.batch
   env = envs.make("halfcheetah")
   res = {"device": str(jax.devices()[0].device_kind), "envs": args.envs}
   if "a" in args.parts:
-    res["a_raw_sps"] = raw(env, args.envs)
+    res["a_raw_sps"] = raw(env, args.envs, args.repeats)
     print(f"(a) raw env steps/s: {res['a_raw_sps']:,.0f}", flush=True)
   if "b" in args.parts:
-    res["b"] = ours(args.envs, args.steps, buffer=False)
+    res["b"] = ours(args.envs, args.steps, buffer=False, batch=args.batch, repeats=args.repeats)
     print("(b) ours, no buffer:", res["b"], flush=True)
   if "c" in args.parts:
-    res["c"] = ours(args.envs, args.steps, buffer=True)
+    res["c"] = ours(args.envs, args.steps, buffer=True, batch=args.batch, repeats=args.repeats)
     print("(c) ours, flat prioritized, ratio 0.1:", res["c"], flush=True)
   if "d" in args.parts:
-    res["d"] = brax_ppo(args.envs, args.steps)
+    res["d"] = brax_ppo(args.envs, args.steps, args.batch)
     print("(d) brax PPO:", res["d"], flush=True)
   if "b" in res and "d" in res:
     print(f"b/d = {res['b']['sps'] / res['d']['sps']:.2f}   wall(b)/wall(d) = {res['b']['wall'] / res['d']['wall']:.2f}")

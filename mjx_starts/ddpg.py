@@ -29,9 +29,10 @@ order of an episode). Every `adapt_every` updates a fresh perturbation is measur
 replay batch, ``d = sqrt(mean((mu(s) - mu~(s))^2))``, and the scale is divided by `adaption_coef` when
 ``d > desired_action_std``, multiplied otherwise.
 
-`make(cfg, env)` returns a `DDPG` namespace of pure functions with PPO's shape:
-``init(key, ratio=None) -> TrainState``, ``chunk(state) -> (state, metrics)``,
-``train(key, ratio=None) -> (state, metrics)``; `jax.vmap(train)` is a seed (and ratio) sweep.
+`make(cfg, env)` returns a `DDPG` namespace of pure functions, run by the loop both agents share
+(`mjx_starts.loop`), so with PPO's shape: ``init(key, ratio=None) -> TrainState``,
+``iterate(state)``, ``chunk(state) -> (state, metrics)``, ``train(key, ratio=None) -> (state, metrics)``;
+`jax.vmap(train)` is a seed (and ratio) sweep.
 """
 from __future__ import annotations
 
@@ -43,33 +44,30 @@ import jax.flatten_util
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import buffers, evaluate, normalize, rollout, starts
+from mjx_starts import buffers, loop, normalize, rollout, starts
 from mjx_starts.config import Config
 from mjx_starts.networks import Actor, Critic
 
 
 @chex.dataclass(frozen=True)
-class TrainState:
+class TrainState(loop.TrainState):
+  """`loop.TrainState` (obs_stats, restarts, buffer, key, steps, ratio) and DDPG's own fields."""
+
   params: Any          # {'actor': ..., 'critic': ...}
   target: Any          # target networks, same structure as params
   actor_opt: Any
   critic_opt: Any
-  obs_stats: normalize.Stats
   noise_scale: jax.Array   # adaptive parameter-noise std
   noise_distance: jax.Array  # the last measured action-space distance
   replay: buffers.FlatState  # transitions: obs, action, reward, next_obs, terminated
-  restarts: Any        # restarts.State
-  buffer: Any          # start-buffer state (a placeholder scalar without a buffer)
-  key: jax.Array
-  steps: jax.Array     # training env steps so far (all envs)
   updates: jax.Array   # gradient steps taken
-  ratio: jax.Array     # start ratio (traced, so sweeps can vmap over it)
 
 
 class DDPG(NamedTuple):
   init: Any
   chunk: Any
   train: Any
+  iterate: Any         # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
   act: Any             # act(params, obs_stats, obs) -> greedy action
   td_target: Any       # td_target(target, reward, terminated, next_obs_normalised) -> y
   polyak: Any          # polyak(target, online) -> target
@@ -95,28 +93,21 @@ def make(cfg: Config, env) -> DDPG:
   actor_optim, critic_optim = optax.adam(d.actor_lr), optax.adam(d.critic_lr)
   replay = buffers.flat(d.replay_capacity)
   steps_per_iter = n_envs * d.steps_per_update
-  iters_per_chunk = max(1, cfg.eval.every // steps_per_iter)
-  num_chunks = max(1, -(-cfg.total_steps // (steps_per_iter * iters_per_chunk)))
-
-  def norm(stats, obs):
-    return normalize.apply(stats, obs, d.normalize_obs)
+  obs_norm = normalize.make(d.normalize_obs)
+  norm = obs_norm.apply
 
   def act(params, stats, obs):
     return actor.apply(params["actor"], norm(stats, obs))
 
-  def init(key, ratio=None) -> TrainState:
-    k_pi, k_q, k_env, k_next = jax.random.split(key, 4)
+  def init_agent(k_actor, k_critic) -> dict:
     obs = jnp.zeros((1, env.observation_size))
-    params = {"actor": actor.init(k_pi, obs), "critic": critic.init(k_q, obs, jnp.zeros((1, env.action_size)))}
+    params = {"actor": actor.init(k_actor, obs), "critic": critic.init(k_critic, obs, jnp.zeros((1, env.action_size)))}
     example = {"obs": jnp.zeros(env.observation_size), "action": jnp.zeros(env.action_size),
                "reward": jnp.zeros(()), "next_obs": jnp.zeros(env.observation_size), "terminated": jnp.zeros(())}
-    buf = starts.init_buffer(restarter, buffer)
-    return TrainState(params=params, target=params, actor_opt=actor_optim.init(params["actor"]),
-                      critic_opt=critic_optim.init(params["critic"]), obs_stats=normalize.init(env.observation_size),
-                      noise_scale=jnp.asarray(d.param_noise_std, jnp.float32), noise_distance=jnp.zeros(()),
-                      replay=replay.init(example), restarts=restarter.init(k_env, buf), buffer=buf, key=k_next,
-                      steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
-                      ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32))
+    return {"params": params, "target": params, "actor_opt": actor_optim.init(params["actor"]),
+            "critic_opt": critic_optim.init(params["critic"]),
+            "noise_scale": jnp.asarray(d.param_noise_std, jnp.float32), "noise_distance": jnp.zeros(()),
+            "replay": replay.init(example), "updates": jnp.zeros((), jnp.int32)}
 
   # --- the target, the losses, the update ---------------------------------------------------------
   def td_target(target, reward, terminated, next_obs):
@@ -198,12 +189,11 @@ def make(cfg: Config, env) -> DDPG:
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
     delta = (td_target(ts.target, tr["reward"], tr["terminated"], next_obs)
              - critic.apply(ts.params["critic"], obs, tr["action"]))
-    buf, refreshed = starts.refresh_priorities(cfg.starts, buffer, buf, tr, delta)
-    buf = starts.feed_flat(cfg.starts, buffer, buf, tr, delta)
+    buf, refreshed = starts.feed(cfg.starts, buffer, buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
     items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs", "terminated")}
-    stats = normalize.update(stats, tr["obs"]) if d.normalize_obs else stats
+    stats = obs_norm.update(stats, tr["obs"])
     ts = ts.replace(replay=replay.add(ts.replay, items), obs_stats=stats, restarts=rs, buffer=buf, steps=steps)
     ts, info = learn(ts, k_upd)
 
@@ -213,22 +203,14 @@ def make(cfg: Config, env) -> DDPG:
     metrics.update(refreshed)
     return ts.replace(key=key), metrics
 
-  def chunk(ts: TrainState):
-    """`iters_per_chunk` iterations, then one greedy evaluation from the original starts."""
-    ts, m = jax.lax.scan(iteration, ts, None, iters_per_chunk)
-    metrics = jax.tree.map(jnp.mean, m)
-    metrics.update(noise_scale=ts.noise_scale, noise_distance=ts.noise_distance)
-    key, k_eval = jax.random.split(ts.key)
-    metrics.update(evaluate.evaluate(env, lambda obs, k: act(ts.params, ts.obs_stats, obs), k_eval,
-                                     cfg.eval.episodes))
-    metrics.update(starts.buffer_metrics(cfg.starts, buffer, ts.buffer))
-    metrics.update(steps=ts.steps, updates=ts.updates, replay_fill=replay.size(ts.replay).astype(jnp.float32))
-    return ts.replace(key=key), metrics
+  def chunk_metrics(ts: TrainState) -> dict:
+    """At a chunk's end: the current noise scale and distance (not their chunk means), counters."""
+    return {"noise_scale": ts.noise_scale, "noise_distance": ts.noise_distance, "updates": ts.updates,
+            "replay_fill": replay.size(ts.replay).astype(jnp.float32)}
 
-  def train(key, ratio=None):
-    ts = init(key, ratio)
-    return jax.lax.scan(lambda s, _: chunk(s), ts, None, num_chunks)
-
-  return DDPG(init=init, chunk=chunk, train=train, act=act, td_target=td_target, polyak=polyak, perturb=perturb,
-              action_distance=action_distance, adapt_scale=adapt_scale, replay=replay,
-              steps_per_iter=steps_per_iter, iters_per_chunk=iters_per_chunk, num_chunks=num_chunks)
+  run = loop.make(cfg, env, restarter, buffer, steps_per_iter, TrainState, init_agent, iteration,
+                  act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs), chunk_metrics=chunk_metrics)
+  return DDPG(init=run.init, chunk=run.chunk, train=run.train, iterate=run.iterate, act=act, td_target=td_target,
+              polyak=polyak, perturb=perturb, action_distance=action_distance, adapt_scale=adapt_scale,
+              replay=replay, steps_per_iter=steps_per_iter, iters_per_chunk=run.iters_per_chunk,
+              num_chunks=run.num_chunks)

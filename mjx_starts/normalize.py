@@ -1,6 +1,8 @@
 """Running observation statistics (parallel Welford), as pure functions over a small state."""
 from __future__ import annotations
 
+from typing import Callable, NamedTuple
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -35,3 +37,22 @@ def apply(stats: Stats, x: jax.Array, enabled: bool = True) -> jax.Array:
   if not enabled:
     return x
   return jnp.clip((x - stats.mean) / jnp.sqrt(stats.var + 1e-8), -CLIP, CLIP)
+
+
+class Normalizer(NamedTuple):
+  """`apply` and `update` with an agent's ``normalize_obs`` switch bound (see `make`)."""
+
+  apply: Callable[[Stats, jax.Array], jax.Array]
+  update: Callable[[Stats, jax.Array], Stats]
+
+
+def make(enabled: bool) -> Normalizer:
+  """``apply(stats, obs)``: normalised and clipped obs, or obs as given when not ``enabled``;
+  ``update(stats, x)``: `update`, or the statistics unchanged when not ``enabled``."""
+  def apply_bound(stats: Stats, obs: jax.Array) -> jax.Array:
+    return apply(stats, obs, enabled)
+
+  def update_bound(stats: Stats, x: jax.Array) -> Stats:
+    return update(stats, x) if enabled else stats
+
+  return Normalizer(apply=apply_bound, update=update_bound)

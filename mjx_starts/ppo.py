@@ -13,11 +13,12 @@ and Brax PPO's (4 x 32 / 5 x 256 swish nets, a tanh-squashed normal with a state
 observation statistics updated before the update, GAE over 20-step segments recomputed with the
 current value net in every minibatch, truncated TD errors masked, no gradient clipping).
 
-`make(cfg, env)` returns a `PPO` namespace of pure functions:
-``init(key) -> TrainState``, ``chunk(state) -> (state, metrics)`` (`iters_per_chunk` iterations, then
-an evaluation from the original starts), and ``train(key) -> (state, metrics)`` (every chunk in one
-`lax.scan`). `jax.vmap(train)` over keys is a seed sweep; `train` also takes the start ratio, so a
-sweep can vmap over ratios.
+`make(cfg, env)` returns a `PPO` namespace of pure functions: this file's networks, loss and
+iteration, run by the loop both agents share (`mjx_starts.loop`): ``init(key) -> TrainState``,
+``chunk(state) -> (state, metrics)`` (`iters_per_chunk` iterations, then an evaluation from the
+original starts), and ``train(key) -> (state, metrics)`` (every chunk in one `lax.scan`).
+`jax.vmap(train)` over keys is a seed sweep; `train` also takes the start ratio, so a sweep can vmap
+over ratios.
 """
 from __future__ import annotations
 
@@ -28,21 +29,17 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import distributions, evaluate, normalize, rollout, starts
+from mjx_starts import distributions, loop, normalize, rollout, starts
 from mjx_starts.config import Config
 from mjx_starts.networks import GaussianPolicy, StateDependentPolicy, Value
 
 
 @chex.dataclass(frozen=True)
-class TrainState:
+class TrainState(loop.TrainState):
+  """`loop.TrainState` (obs_stats, restarts, buffer, key, steps, ratio) and PPO's own fields."""
+
   params: Any          # {'policy': ..., 'value': ...}
   opt_state: Any
-  obs_stats: normalize.Stats
-  restarts: Any        # restarts.State
-  buffer: Any          # start-buffer state (a placeholder scalar without a buffer)
-  key: jax.Array
-  steps: jax.Array     # training env steps so far (all envs)
-  ratio: jax.Array     # start ratio (traced, so sweeps can vmap over it)
 
 
 def gae(reward, terminated, done, v, v_next, gamma, lam, truncated=None, advantage="gae"):
@@ -102,11 +99,8 @@ def make(cfg: Config, env) -> PPO:
   if units % p.num_minibatches:
     what = "num_envs * unroll_length / gae_segment" if p.recompute_advantages else "num_envs * unroll_length"
     raise ValueError(f"ppo.num_minibatches: {p.num_minibatches} must divide {what} = {units}")
-  iters_per_chunk = max(1, cfg.eval.every // steps_per_iter)
-  num_chunks = max(1, -(-cfg.total_steps // (steps_per_iter * iters_per_chunk)))
-
-  def norm(stats, obs):
-    return normalize.apply(stats, obs, p.normalize_obs)
+  obs_norm = normalize.make(p.normalize_obs)
+  norm = obs_norm.apply
 
   def act(params, stats, obs, key, deterministic=False):
     loc, scale = policy.apply(params["policy"], norm(stats, obs))
@@ -114,14 +108,10 @@ def make(cfg: Config, env) -> PPO:
       return dist.mode(loc)
     return dist.squash(dist.sample(loc, scale, key))
 
-  def init(key, ratio=None) -> TrainState:
-    k_pi, k_v, k_env, k_next = jax.random.split(key, 4)
+  def init_agent(k_policy, k_value) -> dict:
     dummy = jnp.zeros((1, env.observation_size))
-    params = {"policy": policy.init(k_pi, dummy), "value": value.init(k_v, dummy)}
-    buf = starts.init_buffer(restarter, buffer)
-    return TrainState(params=params, opt_state=optimizer.init(params), obs_stats=normalize.init(env.observation_size),
-                      restarts=restarter.init(k_env, buf), buffer=buf, key=k_next, steps=jnp.zeros((), jnp.int32),
-                      ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32))
+    params = {"policy": policy.init(k_policy, dummy), "value": value.init(k_value, dummy)}
+    return {"params": params, "opt_state": optimizer.init(params)}
 
   def segments(x):
     """[L, N, ...] -> [seg, L / seg * N, ...]: each column one segment of consecutive steps of one env."""
@@ -172,16 +162,15 @@ def make(cfg: Config, env) -> PPO:
 
     rs, buf, steps, tr = rollout.collect(restarter, act_raw, ts.restarts, ts.buffer, ts.steps, ts.ratio,
                                          k_roll, p.unroll_length)
-    if p.normalize_obs and p.obs_stats_update == "before":
-      stats = normalize.update(stats, tr["obs"])
+    if p.obs_stats_update == "before":
+      stats = obs_norm.update(stats, tr["obs"])
     d = {k: tr[k] for k in ("reward", "terminated", "truncated", "done")}
     d.update(obs=norm(stats, tr["obs"]), next_obs=norm(stats, tr["next_obs"]), **tr["aux"])
     d = jax.tree.map(segments, d)
     d["v_next"] = value.apply(params["value"], d["next_obs"])
     delta, adv, target = advantages(d, value.apply(params["value"], d["obs"]), d["v_next"])
     td = unsegment(delta)
-    buf, refreshed = starts.refresh_priorities(cfg.starts, buffer, buf, tr, td)
-    buf = starts.feed_flat(cfg.starts, buffer, buf, tr, td)
+    buf, refreshed = starts.feed(cfg.starts, buffer, buf, tr, td)
 
     if p.recompute_advantages:  # minibatches of whole segments: [M, seg, ...]
       data = {k: v for k, v in d.items() if k != "next_obs"}
@@ -208,8 +197,8 @@ def make(cfg: Config, env) -> PPO:
       return jax.lax.scan(minibatch, (params, opt_state), (mbs, k_mbs))
 
     (params, opt_state), info = jax.lax.scan(epoch, (params, ts.opt_state), jax.random.split(k_upd, p.update_epochs))
-    if p.normalize_obs and p.obs_stats_update == "after":
-      stats = normalize.update(stats, tr["obs"])
+    if p.obs_stats_update == "after":
+      stats = obs_norm.update(stats, tr["obs"])
     metrics = {k: v.mean() for k, v in info.items()}
     metrics.update(rollout.episode_metrics(tr))
     metrics["td_abs_mean"] = jnp.abs(delta).mean()
@@ -217,23 +206,7 @@ def make(cfg: Config, env) -> PPO:
     ts = ts.replace(params=params, opt_state=opt_state, obs_stats=stats, restarts=rs, buffer=buf, key=key, steps=steps)
     return ts, metrics
 
-  def iterate(ts: TrainState):
-    return jax.lax.scan(iteration, ts, None, iters_per_chunk)
-
-  def chunk(ts: TrainState):
-    """`iters_per_chunk` iterations, then one evaluation from the original starts."""
-    ts, m = iterate(ts)
-    metrics = jax.tree.map(jnp.mean, m)
-    key, k_eval = jax.random.split(ts.key)
-    metrics.update(evaluate.evaluate(
-        env, lambda obs, k: act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval), k_eval, cfg.eval.episodes))
-    metrics.update(starts.buffer_metrics(cfg.starts, buffer, ts.buffer))
-    metrics["steps"] = ts.steps
-    return ts.replace(key=key), metrics
-
-  def train(key, ratio=None):
-    ts = init(key, ratio)
-    return jax.lax.scan(lambda s, _: chunk(s), ts, None, num_chunks)
-
-  return PPO(init=init, chunk=chunk, train=train, iterate=iterate, act=act, steps_per_iter=steps_per_iter,
-             iters_per_chunk=iters_per_chunk, num_chunks=num_chunks)
+  run = loop.make(cfg, env, restarter, buffer, steps_per_iter, TrainState, init_agent, iteration,
+                  act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval))
+  return PPO(init=run.init, chunk=run.chunk, train=run.train, iterate=run.iterate, act=act,
+             steps_per_iter=steps_per_iter, iters_per_chunk=run.iters_per_chunk, num_chunks=run.num_chunks)

@@ -62,6 +62,14 @@ def refresh_priorities(cfg: Starts, buffer, buf_state, transitions, td_errors):
   return new, {"priority_refreshes": written}
 
 
+def feed(cfg: Starts, buffer, buf_state, transitions, td_errors):
+  """What a start buffer takes from a rollout [L, N] and its TD errors [L, N]: first the refreshed
+  priorities of the buffered starts (`refresh_priorities`), then the visited states (`feed_flat`).
+  Returns (buffer state, metrics of `refresh_priorities`)."""
+  buf_state, metrics = refresh_priorities(cfg, buffer, buf_state, transitions, td_errors)
+  return feed_flat(cfg, buffer, buf_state, transitions, td_errors), metrics
+
+
 def buffer_metrics(cfg: Starts, buffer, buf_state) -> dict:
   """Fill and, for prioritized flat buffers, priority statistics."""
   if buffer is None:

@@ -1,6 +1,7 @@
-"""The training loop PPO and DDPG share: short runs pinned to their exact metrics and final states.
+"""The training loop PPO and DDPG share: chunk arithmetic, and short runs pinned to their exact metrics
+and final states.
 
-A regression pin for refactors of the loop and the agents: `jax.jit(algo.train)` of a tiny run must
+The pins guard refactors of the loop and the agents: `jax.jit(algo.train)` of a tiny run must
 give these exact values (float32, XLA:CPU of jaxlib 0.10.2). The readable part is each chunk's
 evaluation return and training steps; the digest covers every metric and every leaf of the final
 training state (dtypes and shapes included). A change here is a change of behaviour; on another
@@ -14,10 +15,10 @@ import numpy as np
 import pytest
 
 import envs
-from mjx_starts import config, ddpg, ppo
+from mjx_starts import config, ddpg, loop, ppo
 
-pytestmark = pytest.mark.skipif(jax.default_backend() != "cpu" or jax.__version__ != "0.10.2",
-                                reason="values pinned on XLA:CPU of jax 0.10.2")
+PINNED_HERE = pytest.mark.skipif(jax.default_backend() != "cpu" or jax.__version__ != "0.10.2",
+                                 reason="values pinned on XLA:CPU of jax 0.10.2")
 
 PPO_FLAT = ("env=point_mass", "total_steps=1024", "eval.every=512", "eval.episodes=2", "ppo.num_envs=4",
             "ppo.unroll_length=32", "ppo.num_minibatches=2", "ppo.update_epochs=2", "ppo.hidden=[8,8]",
@@ -55,6 +56,14 @@ def _run(agent, overrides):
   return got
 
 
+def test_chunk_counts_reach_total_steps_in_whole_chunks():
+  cfg = config.load(None, ("total_steps=1000", "eval.every=300"))
+  assert loop.chunk_counts(cfg, 128) == (2, 4)  # 300 // 128 iterations a chunk; 4 x 256 >= 1000 steps
+  assert loop.chunk_counts(cfg, 512) == (1, 2)  # at least one iteration a chunk
+  assert loop.chunk_counts(cfg, 2000) == (1, 1)
+
+
+@PINNED_HERE
 @pytest.mark.parametrize("agent, overrides, expect", [
     (ppo, PPO_FLAT, {
         "eval_return": [-21.938209533691406, -24.91103744506836], "steps": [512, 1024],

@@ -2,6 +2,7 @@
 
 Without arguments it runs the small default (PPO on PointMass, a few minutes on 2 CPU cores).
 """
+
 import argparse
 import sys
 
@@ -17,22 +18,28 @@ def main(argv=None):
   parser.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
   parser.add_argument("--max-chunks", type=int, default=None, help="stop after this many evaluations")
   parser.add_argument("--no-progress", action="store_true")
-  parser.add_argument("--distributed", action="store_true",
-                      help="several hosts: call jax.distributed.initialize() (cluster auto-detection) first")
+  parser.add_argument(
+    "--distributed",
+    action="store_true",
+    help="several hosts: call jax.distributed.initialize() (cluster auto-detection) first",
+  )
   parser.add_argument("overrides", nargs="*", help="key=value, e.g. starts.ratio=0.2 ppo.num_envs=64")
   args = parser.parse_args(argv)
 
   if args.distributed:
     import jax
+
     jax.distributed.initialize()
   from mjx_starts import config, runner
+
   try:
     cfg = config.load(args.config, tuple(args.overrides))
   except config.ConfigError as e:
     parser.exit(2, f"config error: {e}\n")
   try:
-    folder, wall = runner.run(cfg, args.out, resume=args.resume, max_chunks=args.max_chunks,
-                              progress=not args.no_progress)
+    folder, wall = runner.run(
+      cfg, args.out, resume=args.resume, max_chunks=args.max_chunks, progress=not args.no_progress
+    )
   except runner.NonFiniteError as e:
     parser.exit(3, f"stopped: {e}\n")
   print(f"done in {wall:.0f} s: {folder}/metrics.jsonl, {folder}/curves.png")

@@ -15,6 +15,7 @@ state).
 Time per call of ``--steps`` steps: the median of ``--repeats`` calls after a warm-up call that
 compiles (``mjx_starts.timing.median_seconds``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,8 +37,10 @@ from mjx_starts import timing  # noqa: E402
 def make_env(name: str):
   if name == "halfcheetah":
     from brax import envs as brax_envs
+
     return brax_envs.get_environment("halfcheetah", backend="mjx")
   import envs
+
   return envs.make(name)
 
 
@@ -50,6 +53,7 @@ def mjx_steps_per_s(env, num_envs: int, steps: int, repeats: int) -> float:
     def body(s, k):
       a = jax.random.uniform(k, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
       return jax.vmap(env.step)(s, a), ()
+
     return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
 
   state = reset(jax.random.split(jax.random.PRNGKey(0), num_envs))
@@ -69,6 +73,7 @@ def native_steps_per_s(env, repeats: int, steps: int = 5000) -> float:
   lim = model.actuator_ctrllimited.astype(bool)
   lo, hi = np.where(lim, lo, -1.0), np.where(lim, hi, 1.0)
   ctrls = rng.uniform(lo, hi, size=(1000, model.nu))
+
   def run():
     for i in range(steps):
       data.ctrl[:] = ctrls[i % 1000]
@@ -76,6 +81,7 @@ def native_steps_per_s(env, repeats: int, steps: int = 5000) -> float:
         mujoco.mj_step(model, data)
       if i % 200 == 199:  # keep the arm in its range of motion, as episodes do
         mujoco.mj_resetData(model, data)
+
   return steps / timing.median_seconds(run, repeats=repeats)
 
 
@@ -129,8 +135,10 @@ def main(argv=None) -> int:
   counts = [int(c) for c in args.num_envs.split(",")]
   names = args.envs.split(",")
   dev = jax.devices()[0]
-  print(f"# jax {jax.__version__} on {dev.platform} ({dev.device_kind}), mujoco {mujoco.__version__}, "
-        f"{os.cpu_count()} CPU cores; XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}")
+  print(
+    f"# jax {jax.__version__} on {dev.platform} ({dev.device_kind}), mujoco {mujoco.__version__}, "
+    f"{os.cpu_count()} CPU cores; XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}"
+  )
   print(f"# env steps/s, uniform-random actions, jit(lax.scan) of {args.steps} steps, median of {args.repeats}")
   header = f"{'env':18s} {'substeps':>8s} " + " ".join(f"{f'{n} envs':>12s}" for n in counts)
   header += f" {'native 1 core':>14s}" if not args.no_native else ""

@@ -10,6 +10,7 @@ split off either way, so training is unchanged) and no checkpoints. The seed fil
 of 8 that keeps at least 42 with probability 0.95 under the rate's uncertainty after the measurement
 (`mjx_starts.reproduce.seeds_needed`).
 """
+
 import argparse
 import os
 
@@ -28,14 +29,25 @@ def main():
   args = ap.parse_args()
   fig = reproduce.FIGURES["fig3"]
   for name in reproduce.arms(fig):
-    cfg = reproduce.load_config(name, (f"num_seeds={args.seeds}", f"seed={args.first_seed}",
-                                       f"total_steps={fig.hit_within}", "eval.episodes=1", "checkpoint_every=0"))
+    cfg = reproduce.load_config(
+      name,
+      (
+        f"num_seeds={args.seeds}",
+        f"seed={args.first_seed}",
+        f"total_steps={fig.hit_within}",
+        "eval.episodes=1",
+        "checkpoint_every=0",
+      ),
+    )
     wall, (folder, _) = timing.wall_seconds(lambda: runner.run(cfg, args.out, progress=False))
     rows = plots.load(os.path.join(folder, "metrics.jsonl"))
     hits = len(reproduce.hit_runs(rows, fig.hit_within))
     need = reproduce.seeds_needed(hits, args.seeds, fig.keep) if hits else None
-    print(f"{name}: {hits}/{args.seeds} seeds hit within {fig.hit_within:,} steps; "
-          f"seeds to keep {fig.keep} with probability 0.95: {need}; {wall:.0f} s", flush=True)
+    print(
+      f"{name}: {hits}/{args.seeds} seeds hit within {fig.hit_within:,} steps; "
+      f"seeds to keep {fig.keep} with probability 0.95: {need}; {wall:.0f} s",
+      flush=True,
+    )
 
 
 if __name__ == "__main__":

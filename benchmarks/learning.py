@@ -23,6 +23,7 @@ errors zeroed), td_lambda (Brax's advantage), adam_eps (1e-8), clip_eps (0.3). J
   python benchmarks/learning.py --preset gpu --only ours --seeds 1 --json ours.json
   python benchmarks/learning.py --merge brax.json ours.json --png curves.png
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,7 +53,7 @@ class Preset:
   env: str
   num_envs: int
   num_timesteps: int
-  num_evals: int             # Brax's count, the evaluation at step 0 included
+  num_evals: int  # Brax's count, the evaluation at step 0 included
   unroll_length: int = 20
   batch_size: int = 512
   num_minibatches: int = 32
@@ -78,13 +79,24 @@ class Preset:
 
 
 PRESETS = {
-    # 2 CPU cores: reacher, 128 envs; 8 unrolls of 20 steps per update as the GPU preset.
-    "cpu": Preset(env="reacher", num_envs=128, num_timesteps=400_000, num_evals=5,
-                  batch_size=32, num_minibatches=32, num_updates_per_batch=4, learning_rate=1e-3,
-                  episode_length=1000, num_eval_envs=16, policy_hidden=(32,) * 4, value_hidden=(64,) * 3,
-                  variants=("today", "fast")),
-    # benchmarks/throughput.py: Brax PPO's published halfcheetah hyperparameters.
-    "gpu": Preset(env="halfcheetah", num_envs=2048, num_timesteps=8_500_000, num_evals=4, variants=("fast",)),
+  # 2 CPU cores: reacher, 128 envs; 8 unrolls of 20 steps per update as the GPU preset.
+  "cpu": Preset(
+    env="reacher",
+    num_envs=128,
+    num_timesteps=400_000,
+    num_evals=5,
+    batch_size=32,
+    num_minibatches=32,
+    num_updates_per_batch=4,
+    learning_rate=1e-3,
+    episode_length=1000,
+    num_eval_envs=16,
+    policy_hidden=(32,) * 4,
+    value_hidden=(64,) * 3,
+    variants=("today", "fast"),
+  ),
+  # benchmarks/throughput.py: Brax PPO's published halfcheetah hyperparameters.
+  "gpu": Preset(env="halfcheetah", num_envs=2048, num_timesteps=8_500_000, num_evals=4, variants=("fast",)),
 }
 
 
@@ -92,16 +104,16 @@ def switches(h: Preset) -> dict:
   """Each difference between our PPO as configured today and Brax's PPO, as config overrides."""
   ints = lambda xs: "[" + ",".join(map(str, xs)) + "]"
   return {
-      "sizes": (f"ppo.policy_hidden={ints(h.policy_hidden)}", f"ppo.value_hidden={ints(h.value_hidden)}"),
-      "swish": ("ppo.activation=swish", "ppo.kernel_init=lecun_uniform"),
-      "dist": ("ppo.distribution=tanh_normal",),
-      "clip_grad": ("ppo.max_grad_norm=null",),
-      "obs_stats": ("ppo.obs_stats_update=before",),
-      "segments": (f"ppo.gae_segment={h.unroll_length}", "ppo.recompute_advantages=true"),
-      "mask": ("ppo.truncation=mask",),
-      "td_lambda": ("ppo.advantage=td_lambda",),
-      "adam_eps": ("ppo.adam_eps=1.0e-8",),
-      "clip_eps": ("ppo.clip_eps=0.3",),
+    "sizes": (f"ppo.policy_hidden={ints(h.policy_hidden)}", f"ppo.value_hidden={ints(h.value_hidden)}"),
+    "swish": ("ppo.activation=swish", "ppo.kernel_init=lecun_uniform"),
+    "dist": ("ppo.distribution=tanh_normal",),
+    "clip_grad": ("ppo.max_grad_norm=null",),
+    "obs_stats": ("ppo.obs_stats_update=before",),
+    "segments": (f"ppo.gae_segment={h.unroll_length}", "ppo.recompute_advantages=true"),
+    "mask": ("ppo.truncation=mask",),
+    "td_lambda": ("ppo.advantage=td_lambda",),
+    "adam_eps": ("ppo.adam_eps=1.0e-8",),
+    "clip_eps": ("ppo.clip_eps=0.3",),
   }
 
 
@@ -115,8 +127,7 @@ def variant_config(h: Preset, variant: str, deterministic_eval: bool):
     out = [n for x in spec.split(sep) for n in ALIASES.get(x, (x,))]
     for n in out:
       if n not in sw:
-        raise SystemExit(f"--variants: unknown difference {n!r} in {variant!r}; allowed: "
-                         f"{', '.join([*sw, *ALIASES])}")
+        raise SystemExit(f"--variants: unknown difference {n!r} in {variant!r}; allowed: {', '.join([*sw, *ALIASES])}")
     return out
 
   if variant == "today":
@@ -126,9 +137,9 @@ def variant_config(h: Preset, variant: str, deterministic_eval: bool):
   elif variant == "fast":  # the preset's settings, with the layer sizes of this benchmark's preset
     path, on = os.path.join(ROOT, "configs", "halfcheetah_fast.yaml"), ["sizes"]
   elif variant.startswith("today+"):
-    path, on = None, names(variant[len("today+"):], "+")
+    path, on = None, names(variant[len("today+") :], "+")
   elif variant.startswith("parity-"):
-    off = names(variant[len("parity-"):], "-")
+    off = names(variant[len("parity-") :], "-")
     path, on = None, [n for n in sw if n not in off]
   else:
     raise SystemExit(f"--variants: unknown {variant!r}; allowed: today, parity, fast, today+X, parity-X")
@@ -136,13 +147,27 @@ def variant_config(h: Preset, variant: str, deterministic_eval: bool):
   if h.batch_size * h.num_minibatches % h.num_envs:
     raise SystemExit("preset: batch_size * num_minibatches must be a multiple of num_envs")
   unroll = h.unroll_length * h.batch_size * h.num_minibatches // h.num_envs
-  base = (f"name=learning_{variant}", f"env={h.env}", "agent=ppo", "starts.buffer=none", "starts.ratio=0.0",
-          f"total_steps={(h.num_evals - 1) * h.steps_per_eval}", f"eval.every={h.steps_per_eval}",
-          f"eval.episodes={h.num_eval_envs}", f"ppo.num_envs={h.num_envs}", f"ppo.unroll_length={unroll}",
-          f"ppo.num_minibatches={h.num_minibatches}", f"ppo.update_epochs={h.num_updates_per_batch}",
-          f"ppo.learning_rate={h.learning_rate}", f"ppo.entropy_coef={h.entropy_cost}",
-          f"ppo.gamma={h.discounting}", "ppo.gae_lambda=0.95", f"ppo.reward_scaling={h.reward_scaling}",
-          "ppo.normalize_obs=true", f"ppo.deterministic_eval={str(deterministic_eval).lower()}")
+  base = (
+    f"name=learning_{variant}",
+    f"env={h.env}",
+    "agent=ppo",
+    "starts.buffer=none",
+    "starts.ratio=0.0",
+    f"total_steps={(h.num_evals - 1) * h.steps_per_eval}",
+    f"eval.every={h.steps_per_eval}",
+    f"eval.episodes={h.num_eval_envs}",
+    f"ppo.num_envs={h.num_envs}",
+    f"ppo.unroll_length={unroll}",
+    f"ppo.num_minibatches={h.num_minibatches}",
+    f"ppo.update_epochs={h.num_updates_per_batch}",
+    f"ppo.learning_rate={h.learning_rate}",
+    f"ppo.entropy_coef={h.entropy_cost}",
+    f"ppo.gamma={h.discounting}",
+    "ppo.gae_lambda=0.95",
+    f"ppo.reward_scaling={h.reward_scaling}",
+    "ppo.normalize_obs=true",
+    f"ppo.deterministic_eval={str(deterministic_eval).lower()}",
+  )
   return config.load(path, base + tuple(extra))
 
 
@@ -154,38 +179,67 @@ def run_ours(h: Preset, variant: str, seeds: int, deterministic_eval: bool) -> d
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
   wall, (_, m) = timing.wall_seconds(lambda: jax.jit(jax.vmap(algo.train))(keys))
   m = jax.tree.map(np.asarray, m)
-  return {"steps": m["steps"][0].tolist(), "returns": m["eval_return"].T.tolist(), "wall_s": wall,
-          "policy_scale": m["policy_scale"].mean(0).tolist(), "entropy": m["entropy"].mean(0).tolist(),
-          "config": config.to_dict(cfg)["ppo"]}
+  return {
+    "steps": m["steps"][0].tolist(),
+    "returns": m["eval_return"].T.tolist(),
+    "wall_s": wall,
+    "policy_scale": m["policy_scale"].mean(0).tolist(),
+    "entropy": m["entropy"].mean(0).tolist(),
+    "config": config.to_dict(cfg)["ppo"],
+  }
 
 
 def run_brax(h: Preset, seeds: int, deterministic_eval: bool) -> dict:
   if not hasattr(jax, "device_put_replicated"):  # removed from JAX; Brax PPO still calls it
     jax.device_put_replicated = lambda x, devices: jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x)
   from brax import envs as brax_envs
-  from brax.training.agents.ppo import networks as brax_networks
-  from brax.training.agents.ppo import train as brax_train
+  from brax.training.agents.ppo import networks as brax_networks, train as brax_train
+
   env = brax_envs.get_environment(h.env, backend="mjx")
-  factory = functools.partial(brax_networks.make_ppo_networks, policy_hidden_layer_sizes=h.policy_hidden,
-                              value_hidden_layer_sizes=h.value_hidden)
+  factory = functools.partial(
+    brax_networks.make_ppo_networks, policy_hidden_layer_sizes=h.policy_hidden, value_hidden_layer_sizes=h.value_hidden
+  )
   curves, walls, steps = [], [], []
   for seed in range(seeds):
     points = []
-    wall, _ = timing.wall_seconds(lambda: brax_train.train(
-        environment=env, num_timesteps=h.num_timesteps, num_evals=h.num_evals, reward_scaling=h.reward_scaling,
-        episode_length=h.episode_length, normalize_observations=True, action_repeat=1,
-        unroll_length=h.unroll_length, num_minibatches=h.num_minibatches,
-        num_updates_per_batch=h.num_updates_per_batch, discounting=h.discounting, learning_rate=h.learning_rate,
-        entropy_cost=h.entropy_cost, num_envs=h.num_envs, batch_size=h.batch_size, seed=seed,
-        num_eval_envs=h.num_eval_envs, deterministic_eval=deterministic_eval, network_factory=factory,
-        progress_fn=lambda step, metrics: points.append((int(step), float(metrics["eval/episode_reward"])))
-        if "eval/episode_reward" in metrics else None))
+    wall, _ = timing.wall_seconds(
+      lambda: brax_train.train(
+        environment=env,
+        num_timesteps=h.num_timesteps,
+        num_evals=h.num_evals,
+        reward_scaling=h.reward_scaling,
+        episode_length=h.episode_length,
+        normalize_observations=True,
+        action_repeat=1,
+        unroll_length=h.unroll_length,
+        num_minibatches=h.num_minibatches,
+        num_updates_per_batch=h.num_updates_per_batch,
+        discounting=h.discounting,
+        learning_rate=h.learning_rate,
+        entropy_cost=h.entropy_cost,
+        num_envs=h.num_envs,
+        batch_size=h.batch_size,
+        seed=seed,
+        num_eval_envs=h.num_eval_envs,
+        deterministic_eval=deterministic_eval,
+        network_factory=factory,
+        progress_fn=lambda step, metrics: (
+          points.append((int(step), float(metrics["eval/episode_reward"])))
+          if "eval/episode_reward" in metrics
+          else None
+        ),
+      )
+    )
     walls.append(wall)
     steps = [s for s, _ in points]
     curves.append([r for _, r in points])
     print(f"  brax seed {seed}: {walls[-1]:.0f} s, " + ", ".join(f"{s:,}: {r:.1f}" for s, r in points), flush=True)
-  return {"steps": steps, "returns": np.asarray(curves).T.tolist(), "wall_s": float(np.sum(walls)),
-          "wall_s_per_seed": walls}
+  return {
+    "steps": steps,
+    "returns": np.asarray(curves).T.tolist(),
+    "wall_s": float(np.sum(walls)),
+    "wall_s_per_seed": walls,
+  }
 
 
 def summary(run: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -208,8 +262,10 @@ def table(runs: dict) -> str:
 
 def plot(runs: dict, path: str, title: str):
   import matplotlib
+
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
+
   fig, ax = plt.subplots(figsize=(7, 4.5))
   for name, run in runs.items():
     mean, se = summary(run)
@@ -236,10 +292,18 @@ def main():
   ap.add_argument("--stochastic-eval", action="store_true", help="evaluate sampled actions (default: the mode)")
   ap.add_argument("--json", default=None)
   ap.add_argument("--png", default=None)
-  ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
-                  help="run nothing: print one table (and --json/--png) from earlier --json files")
-  ap.add_argument("--cache", default=os.path.expanduser("~/.cache/mjx_starts/jax"),
-                  help="JAX persistent compilation cache ('' to disable): Brax's seeds and reruns compile once")
+  ap.add_argument(
+    "--merge",
+    nargs="+",
+    default=None,
+    metavar="JSON",
+    help="run nothing: print one table (and --json/--png) from earlier --json files",
+  )
+  ap.add_argument(
+    "--cache",
+    default=os.path.expanduser("~/.cache/mjx_starts/jax"),
+    help="JAX persistent compilation cache ('' to disable): Brax's seeds and reruns compile once",
+  )
   args = ap.parse_args()
   if args.cache:
     jax.config.update("jax_compilation_cache_dir", args.cache)
@@ -264,8 +328,11 @@ def main():
     h = dataclasses.replace(h, num_evals=args.evals)
   variants = args.variants.split(",") if args.variants else list(h.variants)
   det = not args.stochastic_eval
-  print(f"preset {args.preset}: {h}\ndevice: {jax.devices()[0].device_kind}, {args.seeds} seeds, "
-        f"{h.steps_per_eval:,} steps per evaluation", flush=True)
+  print(
+    f"preset {args.preset}: {h}\ndevice: {jax.devices()[0].device_kind}, {args.seeds} seeds, "
+    f"{h.steps_per_eval:,} steps per evaluation",
+    flush=True,
+  )
   runs = {}
   if args.only != "ours":
     runs["brax"] = run_brax(h, args.seeds, det)
@@ -274,14 +341,27 @@ def main():
     for v in variants:
       runs[v] = run_ours(h, v, args.seeds, det)
       mean, se = summary(runs[v])
-      print(f"{v}: {runs[v]['wall_s']:.0f} s; " + ", ".join(f"{s:,}: {m:.1f} ± {e:.1f}" for s, m, e in
-            zip(runs[v]["steps"], mean, se)) + f"; policy scale {np.round(runs[v]['policy_scale'], 3).tolist()}",
-            flush=True)
+      print(
+        f"{v}: {runs[v]['wall_s']:.0f} s; "
+        + ", ".join(f"{s:,}: {m:.1f} ± {e:.1f}" for s, m, e in zip(runs[v]["steps"], mean, se))
+        + f"; policy scale {np.round(runs[v]['policy_scale'], 3).tolist()}",
+        flush=True,
+      )
   print(table(runs))
   if args.json:
     with open(args.json, "w") as f:
-      json.dump({"preset": args.preset, "hyper": dataclasses.asdict(h), "device": jax.devices()[0].device_kind,
-                 "seeds": args.seeds, "deterministic_eval": det, "runs": runs}, f, indent=1)
+      json.dump(
+        {
+          "preset": args.preset,
+          "hyper": dataclasses.asdict(h),
+          "device": jax.devices()[0].device_kind,
+          "seeds": args.seeds,
+          "deterministic_eval": det,
+          "runs": runs,
+        },
+        f,
+        indent=1,
+      )
   if args.png:
     plot(runs, args.png, f"{h.env}, {h.num_envs} envs, {args.seeds} seeds ({jax.devices()[0].device_kind})")
 

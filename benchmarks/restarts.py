@@ -6,6 +6,7 @@ Each is the median of `--repeats` calls of one `jit(lax.scan)` of `--steps` step
 
   python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200] [--repeats 5]
 """
+
 import argparse
 
 from mjx_starts import runtime  # noqa: E402
@@ -34,6 +35,7 @@ def main():
   @jax.jit
   def plain(state, keys):
     return jax.lax.scan(lambda s, k: (jax.vmap(env.step)(s, actions(k)), None), state, keys)[0]
+
   start = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
   t_plain = timing.median_seconds(plain, lambda: (start, keys), args.repeats)
 
@@ -56,7 +58,9 @@ def main():
         rs, b = c
         rs, _, b = r.step(rs, actions(k), b, ratio, 10**9)
         return (rs, b), None
+
       return jax.lax.scan(body, carry, keys)[0]
+
     rows.append((name, timing.median_seconds(run, lambda: ((rs, bstate), keys), args.repeats)))
 
   print(f"{args.env}, {n} envs, {args.steps} steps, {jax.devices()[0].device_kind}, median of {args.repeats}")

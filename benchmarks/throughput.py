@@ -12,6 +12,7 @@ random steps (a) or of one chunk's iterations without its evaluation (b, c); d: 
 
   python benchmarks/throughput.py [--parts abc|d] [--envs 2048] [--steps 8500000] [--repeats 3]
 """
+
 import argparse
 import json
 import os
@@ -40,7 +41,9 @@ def raw(env, n, repeats, steps=1000):
     def body(s, k):
       a = jax.random.uniform(k, (n, env.action_size), minval=-1, maxval=1)
       return jax.vmap(env.step)(s, a), None
+
     return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+
   keys = iter(jax.random.split(jax.random.PRNGKey(1), repeats + 1))
   return n * steps / timing.median_seconds(run, lambda: (state, next(keys)), repeats)
 
@@ -52,11 +55,19 @@ def ours(n, steps, buffer: bool, batch: int, repeats: int):
   # The fast presets hold the PPO settings (Brax parity: nets, tanh-normal, GAE segments, ...); c adds the
   # flat TD-prioritized buffer at ratio 0.1, horizon 10.
   path = os.path.join(ROOT, "configs", "halfcheetah_fast_prioritized.yaml" if buffer else "halfcheetah_fast.yaml")
-  cfg = config.load(path, (
-      f"ppo.num_envs={n}", f"ppo.unroll_length={unroll}", f"ppo.num_minibatches={MINIBATCHES}",
-      f"ppo.update_epochs={EPOCHS}", f"eval.every={iters * per_iter}", f"total_steps={3 * iters * per_iter}",
+  cfg = config.load(
+    path,
+    (
+      f"ppo.num_envs={n}",
+      f"ppo.unroll_length={unroll}",
+      f"ppo.num_minibatches={MINIBATCHES}",
+      f"ppo.update_epochs={EPOCHS}",
+      f"eval.every={iters * per_iter}",
+      f"total_steps={3 * iters * per_iter}",
       # with a buffer, the ratio nearest 0.1 that n env slots realise exactly (205/2048 at 2048 envs)
-      *((f"starts.ratio={round(0.1 * n) / n!r}",) if buffer else ())))
+      *((f"starts.ratio={round(0.1 * n) / n!r}",) if buffer else ()),
+    ),
+  )
   env = envs.make(cfg.env)
 
   def whole_run():
@@ -66,6 +77,7 @@ def ours(n, steps, buffer: bool, batch: int, repeats: int):
     for _ in range(algo.num_chunks):
       ts, m = jax.block_until_ready(chunk(ts))
     return algo, ts, m
+
   wall, (algo, ts, m) = timing.wall_seconds(whole_run)
   # Steps/s without evaluation: `iterate` (one chunk's iterations, compiled separately) from the end state.
   sps = iters * per_iter / timing.median_seconds(jax.jit(algo.iterate), lambda: (ts,), repeats)
@@ -77,21 +89,43 @@ def brax_ppo(n, steps, batch: int):
     jax.device_put_replicated = lambda x, devices: jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x)
   from brax import envs as brax_envs
   from brax.training.agents.ppo import train as brax_train
+
   sps = []
 
   def progress(step, metrics):
     if "training/sps" in metrics:
       sps.append(float(metrics["training/sps"]))
+
   env = brax_envs.get_environment("halfcheetah", backend="mjx")
-  wall, (_, _, metrics) = timing.wall_seconds(lambda: brax_train.train(
-      environment=env, num_timesteps=steps, num_evals=3, reward_scaling=1, episode_length=1000,
-      normalize_observations=True, action_repeat=1, unroll_length=UNROLL, num_minibatches=MINIBATCHES,
-      num_updates_per_batch=EPOCHS, discounting=0.95, learning_rate=6e-4, entropy_cost=1e-2,
-      num_envs=n, batch_size=batch, seed=0, progress_fn=progress))
+  wall, (_, _, metrics) = timing.wall_seconds(
+    lambda: brax_train.train(
+      environment=env,
+      num_timesteps=steps,
+      num_evals=3,
+      reward_scaling=1,
+      episode_length=1000,
+      normalize_observations=True,
+      action_repeat=1,
+      unroll_length=UNROLL,
+      num_minibatches=MINIBATCHES,
+      num_updates_per_batch=EPOCHS,
+      discounting=0.95,
+      learning_rate=6e-4,
+      entropy_cost=1e-2,
+      num_envs=n,
+      batch_size=batch,
+      seed=0,
+      progress_fn=progress,
+    )
+  )
   # Brax times each training epoch itself; the first one compiles, as our warm-up call does.
   warm = sps[1:] or sps
-  return {"sps": statistics.median(warm) if warm else float("nan"), "wall": wall, "steps": steps,
-          "eval_return": float(metrics.get("eval/episode_reward", float("nan")))}
+  return {
+    "sps": statistics.median(warm) if warm else float("nan"),
+    "wall": wall,
+    "steps": steps,
+    "eval_return": float(metrics.get("eval/episode_reward", float("nan"))),
+  }
 
 
 def main():
@@ -118,7 +152,9 @@ def main():
     res["d"] = brax_ppo(args.envs, args.steps, args.batch)
     print("(d) brax PPO:", res["d"], flush=True)
   if "b" in res and "d" in res:
-    print(f"b/d = {res['b']['sps'] / res['d']['sps']:.2f}   wall(b)/wall(d) = {res['b']['wall'] / res['d']['wall']:.2f}")
+    print(
+      f"b/d = {res['b']['sps'] / res['d']['sps']:.2f}   wall(b)/wall(d) = {res['b']['wall'] / res['d']['wall']:.2f}"
+    )
   if "b" in res and "c" in res:
     print(f"c/b = {res['c']['sps'] / res['b']['sps']:.2f}")
   if "b" in res and "a_raw_sps" in res:

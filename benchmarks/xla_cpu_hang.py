@@ -13,6 +13,7 @@ program with our LAPACK-free orthogonalisation (`mjx_starts.networks.orthogonal`
 Seen on 2-core x86 machines (Intel Xeon with AVX-512 and AMD EPYC), jaxlib 0.10.2: see
 benchmarks/README.md, "XLA:CPU deadlock".
 """
+
 from __future__ import annotations
 
 import argparse
@@ -47,11 +48,11 @@ print(f"finished in {time.time() - t:.1f} s")
 FUSION = "--xla_cpu_use_fusion_emitters=false"
 SCHED = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 CASES = [  # (name, XLA_FLAGS, program)
-    ("fusion-off (old default)", FUSION, "lapack"),
-    ("fusion-off + scheduler-off (ours)", f"{FUSION} {SCHED}", "lapack"),
-    ("fusion-on", "", "lapack"),
-    ("fusion-off + eigen single-thread", f"{FUSION} --xla_cpu_multi_thread_eigen=false", "lapack"),
-    ("fusion-off, no-lapack", FUSION, "no-lapack"),
+  ("fusion-off (old default)", FUSION, "lapack"),
+  ("fusion-off + scheduler-off (ours)", f"{FUSION} {SCHED}", "lapack"),
+  ("fusion-on", "", "lapack"),
+  ("fusion-off + eigen single-thread", f"{FUSION} --xla_cpu_multi_thread_eigen=false", "lapack"),
+  ("fusion-off, no-lapack", FUSION, "no-lapack"),
 ]
 
 
@@ -63,8 +64,9 @@ def cpu_seconds(pid: int) -> float:
 
 def run_case(flags: str, program: str, idle: float, limit: float, stacks: bool) -> tuple[str, float]:
   env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
-  proc = subprocess.Popen([sys.executable, "-c", CHILD, program], env=env, stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True)
+  proc = subprocess.Popen(
+    [sys.executable, "-c", CHILD, program], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+  )
   t0, last, still_since = time.time(), -1.0, time.time()
   while proc.poll() is None:
     time.sleep(0.5)
@@ -86,8 +88,9 @@ def run_case(flags: str, program: str, idle: float, limit: float, stacks: bool) 
 
 def _lapack_waits(pid: int) -> str:
   """One line per thread of `pid` blocked under a LAPACK kernel (gdb), e.g. on a hung child."""
-  out = subprocess.run(["gdb", "-p", str(pid), "-batch", "-ex", "thread apply all bt 16"],
-                       capture_output=True, text=True).stdout
+  out = subprocess.run(
+    ["gdb", "-p", str(pid), "-batch", "-ex", "thread apply all bt 16"], capture_output=True, text=True
+  ).stdout
   lines, thread, frames = [], None, []
   for line in out.splitlines() + ["Thread end"]:
     if line.startswith("Thread "):
@@ -110,6 +113,7 @@ def main():
   ap.add_argument("--stacks", action="store_true", help="print the LAPACK frames of hung children (gdb)")
   args = ap.parse_args()
   import jaxlib
+
   print(f"jaxlib {jaxlib.__version__}, {os.cpu_count()} CPU cores")
   for name, flags, program in CASES:
     for _ in range(args.repeats):

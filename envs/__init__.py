@@ -3,20 +3,29 @@
 `make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
 as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
 """
+
 from __future__ import annotations
 
 import importlib
 
 # name -> (module, class, time limit T, constructor kwargs)
 _REGISTRY = {
-    "point_mass": ("envs.point_mass", "PointMass", 50, {}),
-    "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
-    "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
-    "fetch_reach_joints": ("envs.fetch_reach_joints", "FetchReachJoints", 50, {}),
-    "thrower": ("envs.thrower", "Thrower", 100, {}),
+  "point_mass": ("envs.point_mass", "PointMass", 50, {}),
+  "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
+  "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
+  "fetch_reach_joints": ("envs.fetch_reach_joints", "FetchReachJoints", 50, {}),
+  "thrower": ("envs.thrower", "Thrower", 100, {}),
 }
-_BRAX = {"halfcheetah": 1000, "walker2d": 1000, "humanoid": 1000, "hopper": 1000, "ant": 1000,
-         "inverted_pendulum": 1000, "inverted_double_pendulum": 1000, "reacher": 1000}
+_BRAX = {
+  "halfcheetah": 1000,
+  "walker2d": 1000,
+  "humanoid": 1000,
+  "hopper": 1000,
+  "ant": 1000,
+  "inverted_pendulum": 1000,
+  "inverted_double_pendulum": 1000,
+  "reacher": 1000,
+}
 
 NAMES = tuple(sorted(set(_REGISTRY) | set(_BRAX)))
 
@@ -25,6 +34,7 @@ def make(name: str, **kwargs):
   """The env called `name` (one of `NAMES`), with its time limit as `env.episode_length`."""
   if name in _BRAX:
     from brax import envs as brax_envs
+
     env = brax_envs.get_environment(name, backend="mjx", **kwargs)
     env.episode_length = _BRAX[name]
     return env

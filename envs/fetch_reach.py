@@ -28,6 +28,7 @@ Measured over 4096 episodes (``python benchmarks/env_speed.py --rates``): a unif
 succeeds (within 0.05 at the last step) in 0.51 % of episodes (21/4096), the zero policy in 0 %.
 Speed: see ``benchmarks/README.md``, "Environments".
 """
+
 from __future__ import annotations
 
 import os
@@ -119,9 +120,7 @@ class FetchReach(Env):
   def _sample_goal(self, rng: jax.Array, grip: jax.Array) -> jax.Array:
     """First of ``num_goal_draws`` uniform draws that is not solved; if all are (p < 1e-13),
     the last draw pushed out radially to 1.2 × the threshold. Branch-free, vmap-safe."""
-    offsets = jax.random.uniform(
-      rng, (self.num_goal_draws, 3), jnp.float32, -self.target_range, self.target_range
-    )
+    offsets = jax.random.uniform(rng, (self.num_goal_draws, 3), jnp.float32, -self.target_range, self.target_range)
     norms = jnp.linalg.norm(offsets, axis=-1)
     ok = norms > self.distance_threshold
     first = jnp.argmax(ok)

@@ -43,6 +43,7 @@ Speed: ~18,000 env steps/s at 64 envs on 2 shared CPU cores (``fetch_reach``: ~4
 run); see ``benchmarks/README.md``, "Environments". Learning (PPO, paper protocol): README,
 "Environments".
 """
+
 from __future__ import annotations
 
 import os

@@ -6,6 +6,7 @@ FetchReach). The episode terminates (a real MDP termination, not a time limit) w
 the arena ``|p|_inf > 1``, so tests exercise both termination and truncation paths. No time limit
 inside the env: `episode_length` is enforced by `mjx_starts.restarts`.
 """
+
 from __future__ import annotations
 
 import os
@@ -45,8 +46,9 @@ class PointMass(Env):
     reward = jnp.where(dist > self._threshold, -1.0, 0.0) if self._sparse else -dist
     done = (jnp.max(jnp.abs(data.qpos)) > 1.0).astype(jnp.float32)
     metrics = {"success": self._success(data, goal)}
-    return state.replace(pipeline_state=data, obs=self._obs(data, goal), reward=reward.astype(jnp.float32),
-                         done=done, metrics=metrics)
+    return state.replace(
+      pipeline_state=data, obs=self._obs(data, goal), reward=reward.astype(jnp.float32), done=done, metrics=metrics
+    )
 
   def _success(self, data, goal):
     return (jnp.linalg.norm(data.qpos - goal) <= self._threshold).astype(jnp.float32)

@@ -7,6 +7,7 @@ yourself to override. If no GL context can be made, the command exits with a mes
 
     python -m envs.render fetch_reach [--frames 10] [--every 5] [--seed 0] [--out fetch_reach.png]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,8 @@ def frames(env, states, width: int = 320, height: int = 240, camera: str | int =
     renderer = mujoco.Renderer(model, height, width)
   except Exception as e:  # no usable OpenGL
     raise RuntimeError(
-        f"envs.render: cannot create an offscreen GL context with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
-        f"({type(e).__name__}: {e}). Install Mesa (EGL or OSMesa) or set MUJOCO_GL to a working backend."
+      f"envs.render: cannot create an offscreen GL context with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
+      f"({type(e).__name__}: {e}). Install Mesa (EGL or OSMesa) or set MUJOCO_GL to a working backend."
     ) from e
   out = []
   try:
@@ -82,7 +83,12 @@ def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   p.add_argument("env", help="env name, e.g. fetch_reach or thrower")
   p.add_argument("--frames", type=int, default=10)
-  p.add_argument("--every", type=int, default=0, help="steps between frames (default: spread evenly up to the termination or time limit)")
+  p.add_argument(
+    "--every",
+    type=int,
+    default=0,
+    help="steps between frames (default: spread evenly up to the termination or time limit)",
+  )
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--width", type=int, default=320)
   p.add_argument("--height", type=int, default=240)

@@ -44,6 +44,7 @@ the goal in 0.24 % of episodes (10/4096; another 2048-episode draw: 5, 0.24 %), 
 arm). A random policy's jerky torques shake the ball out of the cup after ~4 steps on average, so
 nearly every random episode ends with a table hit within ~15 steps. Speed: ``benchmarks/README.md``.
 """
+
 from __future__ import annotations
 
 import os
@@ -113,9 +114,7 @@ class Thrower(Env):
     n = self.reset_noise
     qpos = jax.random.uniform(k_q, (nq,), jnp.float32, -n, n)
     qvel = jax.random.uniform(k_v, (nv,), jnp.float32, -0.005, 0.005)
-    goal_xy = self.goal_center + jax.random.uniform(
-      k_g, (2,), jnp.float32, -self.goal_range, self.goal_range
-    )
+    goal_xy = self.goal_center + jax.random.uniform(k_g, (2,), jnp.float32, -self.goal_range, self.goal_range)
     goal = jnp.concatenate([goal_xy, jnp.array([self.table_z], jnp.float32)])
     data = mjx.make_data(self.sys).replace(qpos=qpos, qvel=qvel)
     data = mjx.forward(self.sys, data)

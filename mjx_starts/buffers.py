@@ -8,6 +8,7 @@ their options explicitly. Items are arbitrary pytrees (e.g. simulator snapshots)
 extra leading axes. Every function is fixed-shape and safe under ``jax.jit`` and ``jax.vmap``
 (vmap the state and the key to run one buffer per seed).
 """
+
 from __future__ import annotations
 
 import functools
@@ -19,9 +20,21 @@ import jax.numpy as jnp
 
 from mjx_starts import sum_tree
 
-__all__ = ["FlatState", "FlatBuffer", "flat", "EpisodicState", "EpisodicBuffer", "episodic", "ADMISSIONS",
-           "episodic_init", "episodic_add_trajectories", "episodic_sample", "episodic_probabilities",
-           "episodic_size", "episodic_can_sample"]
+__all__ = [
+  "FlatState",
+  "FlatBuffer",
+  "flat",
+  "EpisodicState",
+  "EpisodicBuffer",
+  "episodic",
+  "ADMISSIONS",
+  "episodic_init",
+  "episodic_add_trajectories",
+  "episodic_sample",
+  "episodic_probabilities",
+  "episodic_size",
+  "episodic_can_sample",
+]
 
 PyTree = Any
 
@@ -37,13 +50,15 @@ def _check_like(where: str, name: str, given: PyTree, stored: PyTree, skip: int,
   given_paths, given_def = jax.tree_util.tree_flatten_with_path(given)
   stored_paths, stored_def = jax.tree_util.tree_flatten_with_path(stored)
   if given_def != stored_def:
-    raise ValueError(f"{where}: {name} has the structure {given_def}; expected {stored_def} "
-                     "(that of the example item given to init)")
+    raise ValueError(
+      f"{where}: {name} has the structure {given_def}; expected {stored_def} (that of the example item given to init)"
+    )
   for (path, x), (_, ref) in zip(given_paths, stored_paths):
     expected = tuple(lead) + tuple(jnp.shape(ref)[skip:])
     if tuple(jnp.shape(x)) != expected:
-      raise ValueError(f"{where}: {name}{jax.tree_util.keystr(path)} has shape {tuple(jnp.shape(x))}; "
-                       f"expected {expected}")
+      raise ValueError(
+        f"{where}: {name}{jax.tree_util.keystr(path)} has shape {tuple(jnp.shape(x))}; expected {expected}"
+      )
 
 
 def _leading(where: str, name: str, tree: PyTree) -> int:
@@ -91,8 +106,7 @@ class FlatBuffer(NamedTuple):
   current: Callable[[FlatState, jax.Array, jax.Array], jax.Array]
 
 
-def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
-         eps: float = 1e-6) -> FlatBuffer:
+def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4, eps: float = 1e-6) -> FlatBuffer:
   """A FIFO buffer of the ``capacity`` most recently added items (paper 4.3.1).
 
   Sampling is uniform over filled slots, or (``prioritized``) proportional to the stored
@@ -138,12 +152,12 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
 
   def init(example_item):
     return FlatState(
-        items=_stack_like(example_item, (capacity,)),
-        pos=jnp.zeros((), jnp.int32),
-        count=jnp.zeros((), jnp.int32),
-        writes=jnp.zeros((), jnp.int32),
-        max_priority=jnp.ones((), jnp.float32),
-        tree=sum_tree.init(capacity) if prioritized else None,
+      items=_stack_like(example_item, (capacity,)),
+      pos=jnp.zeros((), jnp.int32),
+      count=jnp.zeros((), jnp.int32),
+      writes=jnp.zeros((), jnp.int32),
+      max_priority=jnp.ones((), jnp.float32),
+      tree=sum_tree.init(capacity) if prioritized else None,
     )
 
   def add(state, items, priorities=None):
@@ -159,13 +173,13 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
     k = b - skip
     slots = (state.pos + skip + jnp.arange(k, dtype=jnp.int32)) % capacity
     new_items = jax.tree.map(
-        lambda buf, x: buf.at[slots].set(x.astype(buf.dtype), unique_indices=True),
-        state.items, items)
+      lambda buf, x: buf.at[slots].set(x.astype(buf.dtype), unique_indices=True), state.items, items
+    )
     state = state.replace(
-        items=new_items,
-        pos=(state.pos + b) % capacity,
-        count=jnp.minimum(state.count + b, capacity),
-        writes=state.writes + jnp.int32(b),
+      items=new_items,
+      pos=(state.pos + b) % capacity,
+      count=jnp.minimum(state.count + b, capacity),
+      writes=state.writes + jnp.int32(b),
     )
     if not prioritized:
       return state
@@ -174,8 +188,8 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
     else:
       p = priority(jnp.reshape(priorities, (k,)))
     return state.replace(
-        tree=sum_tree.set(state.tree, slots, p),
-        max_priority=jnp.maximum(state.max_priority, jnp.max(p)),
+      tree=sum_tree.set(state.tree, slots, p),
+      max_priority=jnp.maximum(state.max_priority, jnp.max(p)),
     )
 
   def sample(state, key, n):
@@ -194,8 +208,9 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
     shape = tuple(jnp.shape(idx))
     for name, x in (("td_errors", td_errors), ("sampled_at", sampled_at)):
       if x is not None and tuple(jnp.shape(x)) != shape:
-        raise ValueError(f"flat.update_priorities: {name} has shape {tuple(jnp.shape(x))}; "
-                         f"expected {shape} (that of idx)")
+        raise ValueError(
+          f"flat.update_priorities: {name} has shape {tuple(jnp.shape(x))}; expected {shape} (that of idx)"
+        )
     if not prioritized:
       return state
     idx = jnp.asarray(idx, jnp.int32).reshape(-1)
@@ -221,8 +236,16 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4,
   def can_sample(state):
     return state.count > 0
 
-  return FlatBuffer(init=init, add=add, sample=sample, update_priorities=update_priorities,
-                    size=size, can_sample=can_sample, priority=priority, current=current)
+  return FlatBuffer(
+    init=init,
+    add=add,
+    sample=sample,
+    update_priorities=update_priorities,
+    size=size,
+    can_sample=can_sample,
+    priority=priority,
+    current=current,
+  )
 
 
 # --------------------------------------------------------------------------------------------
@@ -305,12 +328,13 @@ def episodic_init(example_item: PyTree, num_main: int, num_sub: int, max_len: in
   slots = (num_main, 1 + num_sub)
   zeros = jnp.zeros(slots + (max_len,), jnp.float32)
   return EpisodicState(
-      states=_stack_like(example_item, slots + (max_len,)),
-      rewards=zeros, prefix=zeros,
-      length=jnp.zeros(slots, jnp.int32),
-      ret=jnp.zeros(slots, jnp.float32),
-      version=jnp.zeros(slots, jnp.int32),
-      occupied=jnp.zeros(slots, bool),
+    states=_stack_like(example_item, slots + (max_len,)),
+    rewards=zeros,
+    prefix=zeros,
+    length=jnp.zeros(slots, jnp.int32),
+    ret=jnp.zeros(slots, jnp.float32),
+    version=jnp.zeros(slots, jnp.int32),
+    occupied=jnp.zeros(slots, bool),
   )
 
 
@@ -342,8 +366,10 @@ def _check_trajectories(state: EpisodicState, trajs: dict) -> int:
     if tuple(jnp.shape(trajs[f])) != (batch,):
       raise ValueError(f"{where}: trajs['{f}'] has shape {tuple(jnp.shape(trajs[f]))}; expected ({batch},)")
   if tuple(jnp.shape(trajs["rewards"])) != (batch, max_len):
-    raise ValueError(f"{where}: trajs['rewards'] has shape {tuple(jnp.shape(trajs['rewards']))}; "
-                     f"expected ({batch}, {max_len}) (B, max_len)")
+    raise ValueError(
+      f"{where}: trajs['rewards'] has shape {tuple(jnp.shape(trajs['rewards']))}; "
+      f"expected ({batch}, {max_len}) (B, max_len)"
+    )
   _check_like(where, "trajs['states']", trajs["states"], state.states, 3, (batch, max_len))
   return batch
 
@@ -368,9 +394,15 @@ def _stored_row(state: EpisodicState, entry: dict) -> tuple[dict, jax.Array]:
   is_sub = entry["class_id"] >= 0
   parent = (jnp.clip(entry["class_id"], 0, num_main - 1), jnp.clip(entry["traj_id"], 0, slots - 1))
   t0 = jnp.where(is_sub, entry["t0"], 0)
-  parent_ok = ((entry["class_id"] < num_main) & (entry["traj_id"] >= 0) & (entry["traj_id"] < slots)
-               & state.occupied[parent] & (state.version[parent] == entry["version"])
-               & (t0 >= 0) & (t0 < state.length[parent]))
+  parent_ok = (
+    (entry["class_id"] < num_main)
+    & (entry["traj_id"] >= 0)
+    & (entry["traj_id"] < slots)
+    & state.occupied[parent]
+    & (state.version[parent] == entry["version"])
+    & (t0 >= 0)
+    & (t0 < state.length[parent])
+  )
   t0 = jnp.clip(t0, 0, max_len - 1)
   length = t0 + jnp.clip(entry["length"], 0, max_len - t0)
   storable = entry["valid"] & (length >= 1) & (~is_sub | parent_ok)
@@ -385,13 +417,19 @@ def _stored_row(state: EpisodicState, entry: dict) -> tuple[dict, jax.Array]:
 
   rewards = jnp.where(from_parent, state.rewards[parent], entry["rewards"][own_position])
   rewards = jnp.where(position < length, rewards, 0.0).astype(jnp.float32)
-  row = {"states": jax.tree.map(splice, state.states, entry["states"]), "rewards": rewards,
-         "prefix": jnp.cumsum(rewards) - rewards, "length": length, "ret": jnp.sum(rewards)}
+  row = {
+    "states": jax.tree.map(splice, state.states, entry["states"]),
+    "rewards": rewards,
+    "prefix": jnp.cumsum(rewards) - rewards,
+    "length": length,
+    "ret": jnp.sum(rewards),
+  }
   return row, storable
 
 
-def _destination(state: EpisodicState, entry_class: jax.Array, new_return: jax.Array,
-                 admission: str) -> tuple[jax.Array, jax.Array, jax.Array]:
+def _destination(
+  state: EpisodicState, entry_class: jax.Array, new_return: jax.Array, admission: str
+) -> tuple[jax.Array, jax.Array, jax.Array]:
   """Where a trajectory of ``new_return`` goes, and whether ``admission`` lets it in.
 
   ``entry_class`` is the entry's class_id: -1 for a main, which goes to the first free class,
@@ -419,10 +457,12 @@ def _destination(state: EpisodicState, entry_class: jax.Array, new_return: jax.A
   return class_id, slot, jnp.where(is_sub, sub_admitted, main_admitted)
 
 
-def _write(state: EpisodicState, class_id: jax.Array, slot: jax.Array, admitted: jax.Array,
-           new_class: jax.Array, row: dict) -> EpisodicState:
+def _write(
+  state: EpisodicState, class_id: jax.Array, slot: jax.Array, admitted: jax.Array, new_class: jax.Array, row: dict
+) -> EpisodicState:
   """Store ``row`` at (class_id, slot) where ``admitted``; a ``new_class`` (an admitted main) first
   clears the class's sub slots. Every slot written or cleared gets a new version."""
+
   def put(stored, new):
     return stored.at[class_id, slot].set(jnp.where(admitted, new, stored[class_id, slot]))
 
@@ -430,13 +470,13 @@ def _write(state: EpisodicState, class_id: jax.Array, slot: jax.Array, admitted:
   occupied = state.occupied.at[class_id].set(state.occupied[class_id] & ~cleared)
   version = state.version.at[class_id].add(cleared.astype(jnp.int32))
   return state.replace(
-      states=jax.tree.map(put, state.states, row["states"]),
-      rewards=put(state.rewards, row["rewards"]),
-      prefix=put(state.prefix, row["prefix"]),
-      length=put(state.length, row["length"]),
-      ret=put(state.ret, row["ret"]),
-      version=version.at[class_id, slot].add(admitted.astype(jnp.int32)),
-      occupied=occupied.at[class_id, slot].set(occupied[class_id, slot] | admitted),
+    states=jax.tree.map(put, state.states, row["states"]),
+    rewards=put(state.rewards, row["rewards"]),
+    prefix=put(state.prefix, row["prefix"]),
+    length=put(state.length, row["length"]),
+    ret=put(state.ret, row["ret"]),
+    version=version.at[class_id, slot].add(admitted.astype(jnp.int32)),
+    occupied=occupied.at[class_id, slot].set(occupied[class_id, slot] | admitted),
   )
 
 
@@ -448,8 +488,9 @@ def _add_one(state: EpisodicState, entry: dict, admission: str) -> tuple[Episodi
   return _write(state, class_id, slot, admitted, admitted & (entry["class_id"] < 0), row), None
 
 
-def episodic_add_trajectories(state: EpisodicState, trajs: dict, admission: str = "beats_lowest",
-                              max_adds: Optional[int] = None) -> EpisodicState:
+def episodic_add_trajectories(
+  state: EpisodicState, trajs: dict, admission: str = "beats_lowest", max_adds: Optional[int] = None
+) -> EpisodicState:
   """Admit a batch of finished trajectories, one by one in batch order (paper 4.3.2).
 
   A sub trajectory is stored augmented: positions [0, t0) are its parent's states and rewards,
@@ -531,9 +572,15 @@ def episodic_sample(state: EpisodicState, key: jax.Array, n: int, eps: float = 1
   items = jax.tree.map(lambda x: x[class_id, slot, t], state.states)
   p_class, p_traj = p_class[class_id], p_traj[class_id, slot]
   info = {
-      "class_id": class_id, "traj_id": slot, "version": state.version[class_id, slot], "h": max_len - t,
-      "prefix_return": state.prefix[class_id, slot, t], "return": state.ret[class_id, slot],
-      "p_class": p_class, "p_traj": p_traj, "prob": p_class * p_traj / length.astype(jnp.float32),
+    "class_id": class_id,
+    "traj_id": slot,
+    "version": state.version[class_id, slot],
+    "h": max_len - t,
+    "prefix_return": state.prefix[class_id, slot, t],
+    "return": state.ret[class_id, slot],
+    "p_class": p_class,
+    "p_traj": p_traj,
+    "prob": p_class * p_traj / length.astype(jnp.float32),
   }
   return items, t, info
 
@@ -548,8 +595,14 @@ def episodic_can_sample(state: EpisodicState) -> jax.Array:
   return jnp.any(state.occupied)
 
 
-def episodic(num_main: int, num_sub: int, max_len: int, eps: float = 1e-8,
-             admission: str = "beats_lowest", max_adds: Optional[int] = None) -> EpisodicBuffer:
+def episodic(
+  num_main: int,
+  num_sub: int,
+  max_len: int,
+  eps: float = 1e-8,
+  admission: str = "beats_lowest",
+  max_adds: Optional[int] = None,
+) -> EpisodicBuffer:
   """A hierarchical, return-selected buffer of whole trajectories (paper 4.3.2).
 
   ``num_main`` classes, each one main trajectory (run from an original start) plus up to
@@ -571,10 +624,10 @@ def episodic(num_main: int, num_sub: int, max_len: int, eps: float = 1e-8,
   if not eps > 0:
     raise ValueError(f"eps must be > 0, got {eps}")
   return EpisodicBuffer(
-      init=functools.partial(episodic_init, num_main=num_main, num_sub=num_sub, max_len=max_len),
-      add_trajectories=functools.partial(episodic_add_trajectories, admission=admission, max_adds=max_adds),
-      sample=functools.partial(episodic_sample, eps=eps),
-      size=episodic_size,
-      can_sample=episodic_can_sample,
-      probabilities=functools.partial(episodic_probabilities, eps=eps),
+    init=functools.partial(episodic_init, num_main=num_main, num_sub=num_sub, max_len=max_len),
+    add_trajectories=functools.partial(episodic_add_trajectories, admission=admission, max_adds=max_adds),
+    sample=functools.partial(episodic_sample, eps=eps),
+    size=episodic_size,
+    can_sample=episodic_can_sample,
+    probabilities=functools.partial(episodic_probabilities, eps=eps),
   )

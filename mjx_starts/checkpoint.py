@@ -7,6 +7,7 @@ removed only after the new one is complete. `restore` needs a template state of 
 mapping of its non-empty leaves (orbax refuses zero-size arrays, such as `act` of an env without
 actuator state); empty leaves come back from the template.
 """
+
 from __future__ import annotations
 
 import os
@@ -19,6 +20,7 @@ import numpy as np
 
 def _checkpointer():
   import orbax.checkpoint as ocp  # lazy: runs that write no checkpoints never need orbax
+
   return ocp.StandardCheckpointer()
 
 
@@ -49,7 +51,9 @@ def restore(directory: str, template, step: int | None = None):
     raise FileNotFoundError(f"no checkpoint in {directory}")
   step = done[-1] if step is None else step
   leaves = jax.tree.leaves(template)
-  abstract = {str(i): jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype) for i, x in enumerate(leaves) if np.size(x)}
+  abstract = {
+    str(i): jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype) for i, x in enumerate(leaves) if np.size(x)
+  }
   restored = _checkpointer().restore(os.path.abspath(os.path.join(directory, str(step))), abstract)
   leaves = [np.asarray(restored[str(i)]) if np.size(x) else np.asarray(x) for i, x in enumerate(leaves)]
   return jax.tree.unflatten(jax.tree.structure(template), leaves), step

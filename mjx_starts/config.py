@@ -3,6 +3,7 @@
 Everything is validated once, up front: an unknown key, a wrong type or an out-of-range value raises
 one `ConfigError` naming the key and what is allowed, before anything is traced.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -20,8 +21,9 @@ class ConfigError(ValueError):
 
 def _field(default, *, choices=None, low=None, above=None, high=None, doc=""):
   """A config field; `low` / `high` are inclusive bounds, `above` an exclusive lower bound."""
-  return dataclasses.field(default=default, metadata={"choices": choices, "low": low, "above": above, "high": high,
-                                                      "doc": doc})
+  return dataclasses.field(
+    default=default, metadata={"choices": choices, "low": low, "above": above, "high": high, "doc": doc}
+  )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,16 +47,21 @@ class Starts:
   alpha: float = _field(0.4, low=0.0)
   eps: float = _field(1e-6, above=0.0)
   store_every: int = _field(1, low=1, doc="keep every k-th step of a rollout's visited states")
-  refresh_priorities: bool = _field(True, doc="prioritized flat buffer: write the TD error of an episode's "
-                                              "first step back as its start state's priority (false: a "
-                                              "state keeps the priority it was stored with)")
+  refresh_priorities: bool = _field(
+    True,
+    doc="prioritized flat buffer: write the TD error of an episode's "
+    "first step back as its start state's priority (false: a "
+    "state keeps the priority it was stored with)",
+  )
   # episodic buffer
   num_main: int = _field(100, low=1)
   num_sub: int = _field(10, low=0)
   episodic_eps: float = _field(1e-8, above=0.0)
-  admission: str = _field("beats_lowest", choices=buffers.ADMISSIONS,
-                          doc="replace the lowest-return trajectory when full: on a strictly greater "
-                              "return, also on ties, or never")
+  admission: str = _field(
+    "beats_lowest",
+    choices=buffers.ADMISSIONS,
+    doc="replace the lowest-return trajectory when full: on a strictly greater return, also on ties, or never",
+  )
   # start pools (see mjx_starts.restarts)
   pool_size: Optional[int] = _field(None, low=1)
   refresh: Optional[int] = _field(None, low=1)
@@ -81,31 +88,47 @@ class PPO:
   value_hidden: Optional[tuple] = _field(None, doc="value MLP hidden layers (null: hidden)")
   activation: str = _field("tanh", choices=("tanh", "swish", "relu"))
   kernel_init: str = _field("orthogonal", choices=("orthogonal", "lecun_uniform"))
-  distribution: str = _field("gaussian", choices=("gaussian", "tanh_normal"),
-                             doc="gaussian: clipped normal, free state-independent log-std (Baselines); "
-                                 "tanh_normal: tanh-squashed normal, scale softplus(net) + 0.001 (Brax)")
+  distribution: str = _field(
+    "gaussian",
+    choices=("gaussian", "tanh_normal"),
+    doc="gaussian: clipped normal, free state-independent log-std (Baselines); "
+    "tanh_normal: tanh-squashed normal, scale softplus(net) + 0.001 (Brax)",
+  )
   init_log_std: float = _field(0.0, doc="gaussian only")
   normalize_obs: bool = _field(True)
-  obs_stats_update: str = _field("after", choices=("after", "before"),
-                                 doc="fold a rollout's observations into the statistics after the update, "
-                                     "or before it (Brax)")
+  obs_stats_update: str = _field(
+    "after",
+    choices=("after", "before"),
+    doc="fold a rollout's observations into the statistics after the update, or before it (Brax)",
+  )
   reward_scaling: float = _field(1.0, low=0.0)
   normalize_advantage: bool = _field(True, doc="per minibatch")
-  gae_segment: Optional[int] = _field(None, low=1, doc="GAE over segments of this many steps, each "
-                                      "bootstrapped at its end (null: the whole unroll; Brax: its unroll_length)")
-  truncation: str = _field("bootstrap", choices=("bootstrap", "mask"),
-                           doc="bootstrap: a truncated step's TD target uses V(true final obs); "
-                               "mask: its TD error is zeroed (Brax)")
-  advantage: str = _field("gae", choices=("gae", "td_lambda"),
-                          doc="gae: GAE(lambda); td_lambda: r + gamma * G_lambda(s') - V(s) (Brax)")
-  recompute_advantages: bool = _field(False, doc="recompute advantages and targets with the current value "
-                                      "net in every minibatch, minibatches of whole segments (Brax)")
+  gae_segment: Optional[int] = _field(
+    None,
+    low=1,
+    doc="GAE over segments of this many steps, each "
+    "bootstrapped at its end (null: the whole unroll; Brax: its unroll_length)",
+  )
+  truncation: str = _field(
+    "bootstrap",
+    choices=("bootstrap", "mask"),
+    doc="bootstrap: a truncated step's TD target uses V(true final obs); mask: its TD error is zeroed (Brax)",
+  )
+  advantage: str = _field(
+    "gae", choices=("gae", "td_lambda"), doc="gae: GAE(lambda); td_lambda: r + gamma * G_lambda(s') - V(s) (Brax)"
+  )
+  recompute_advantages: bool = _field(
+    False,
+    doc="recompute advantages and targets with the current value "
+    "net in every minibatch, minibatches of whole segments (Brax)",
+  )
   deterministic_eval: bool = _field(True, doc="evaluate with the mean action (false: sample)")
 
   def __post_init__(self):
     if self.gae_segment is not None and self.unroll_length % self.gae_segment:
-      raise ConfigError(f"ppo.gae_segment: got {self.gae_segment}; allowed: a divisor of ppo.unroll_length "
-                        f"({self.unroll_length})")
+      raise ConfigError(
+        f"ppo.gae_segment: got {self.gae_segment}; allowed: a divisor of ppo.unroll_length ({self.unroll_length})"
+      )
     for name in ("hidden", "policy_hidden", "value_hidden"):
       v = getattr(self, name)
       if v is not None and not all(isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in v):
@@ -155,10 +178,14 @@ class Config:
   checkpoint_every: int = _field(1, low=0, doc="evaluations between checkpoints (0: never)")
   num_devices: Optional[int] = _field(None, low=1, doc="devices to use (null: all visible)")
   chunk_timeout: Optional[float] = _field(
-      None, low=1.0, doc="seconds a compiled chunk may take before the run stops with a report "
-      "(null: 15 min for the first chunk, then max(15 min, 20 x the first chunk's time))")
-  parallel: str = _field("runs", choices=("runs", "envs"),
-                         doc="shard the sweep's runs over devices, or each run's envs (data parallelism)")
+    None,
+    low=1.0,
+    doc="seconds a compiled chunk may take before the run stops with a report "
+    "(null: 15 min for the first chunk, then max(15 min, 20 x the first chunk's time))",
+  )
+  parallel: str = _field(
+    "runs", choices=("runs", "envs"), doc="shard the sweep's runs over devices, or each run's envs (data parallelism)"
+  )
   starts: Starts = dataclasses.field(default_factory=Starts)
   ppo: PPO = dataclasses.field(default_factory=PPO)
   ddpg: DDPG = dataclasses.field(default_factory=DDPG)
@@ -166,6 +193,7 @@ class Config:
 
   def __post_init__(self):
     import envs
+
     if self.env not in envs.NAMES:
       raise ConfigError(f"env: got {self.env!r}; allowed: {', '.join(envs.NAMES)}")
     if self.ratios is not None:
@@ -177,14 +205,16 @@ class Config:
     num_envs = getattr(self, self.agent).num_envs
     if self.starts.mode == "slots":
       key = "ratios" if self.ratios is not None else "starts.ratio"
-      for r in (self.ratios if self.ratios is not None else (self.starts.ratio,)):
+      for r in self.ratios if self.ratios is not None else (self.starts.ratio,):
         try:
           restarts.buffered_slots(r, num_envs, envs_key=f"{self.agent}.num_envs", mode_key="starts.mode")
         except ValueError as e:
           raise ConfigError(f"{key}: {e}") from None
     if self.agent == "ppo" and (num_envs * self.ppo.unroll_length) % self.ppo.num_minibatches:
-      raise ConfigError(f"ppo.num_minibatches: got {self.ppo.num_minibatches}; allowed: a divisor of "
-                        f"ppo.num_envs * ppo.unroll_length = {num_envs * self.ppo.unroll_length}")
+      raise ConfigError(
+        f"ppo.num_minibatches: got {self.ppo.num_minibatches}; allowed: a divisor of "
+        f"ppo.num_envs * ppo.unroll_length = {num_envs * self.ppo.unroll_length}"
+      )
 
 
 # ------------------------------------------------------------------------------------------------

@@ -34,6 +34,7 @@ replay batch, ``d = sqrt(mean((mu(s) - mu~(s))^2))``, and the scale is divided b
 ``iterate(state)``, ``chunk(state) -> (state, metrics)``, ``train(key, ratio=None) -> (state, metrics)``;
 `jax.vmap(train)` is a seed (and ratio) sweep.
 """
+
 from __future__ import annotations
 
 from typing import Any, NamedTuple
@@ -53,27 +54,27 @@ from mjx_starts.networks import Actor, Critic
 class TrainState(loop.TrainState):
   """`loop.TrainState` (obs_stats, restarts, buffer, key, steps, ratio) and DDPG's own fields."""
 
-  params: Any          # {'actor': ..., 'critic': ...}
-  target: Any          # target networks, same structure as params
+  params: Any  # {'actor': ..., 'critic': ...}
+  target: Any  # target networks, same structure as params
   actor_opt: Any
   critic_opt: Any
-  noise_scale: jax.Array   # adaptive parameter-noise std
+  noise_scale: jax.Array  # adaptive parameter-noise std
   noise_distance: jax.Array  # the last measured action-space distance
   replay: buffers.FlatState  # transitions: obs, action, reward, next_obs, terminated
-  updates: jax.Array   # gradient steps taken
+  updates: jax.Array  # gradient steps taken
 
 
 class DDPG(NamedTuple):
   init: Any
   chunk: Any
   train: Any
-  iterate: Any         # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
-  act: Any             # act(params, obs_stats, obs) -> greedy action
-  td_target: Any       # td_target(target, reward, terminated, next_obs_normalised) -> y
-  polyak: Any          # polyak(target, online) -> target
-  perturb: Any         # perturb(actor_params, key, scale) -> actor_params
+  iterate: Any  # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
+  act: Any  # act(params, obs_stats, obs) -> greedy action
+  td_target: Any  # td_target(target, reward, terminated, next_obs_normalised) -> y
+  polyak: Any  # polyak(target, online) -> target
+  perturb: Any  # perturb(actor_params, key, scale) -> actor_params
   action_distance: Any  # action_distance(actor_params, key, scale, obs_normalised) -> d
-  adapt_scale: Any     # adapt_scale(scale, d) -> scale
+  adapt_scale: Any  # adapt_scale(scale, d) -> scale
   replay: buffers.FlatBuffer
   steps_per_iter: int
   iters_per_chunk: int
@@ -102,12 +103,23 @@ def make(cfg: Config, env) -> DDPG:
   def init_agent(k_actor, k_critic) -> dict:
     obs = jnp.zeros((1, env.observation_size))
     params = {"actor": actor.init(k_actor, obs), "critic": critic.init(k_critic, obs, jnp.zeros((1, env.action_size)))}
-    example = {"obs": jnp.zeros(env.observation_size), "action": jnp.zeros(env.action_size),
-               "reward": jnp.zeros(()), "next_obs": jnp.zeros(env.observation_size), "terminated": jnp.zeros(())}
-    return {"params": params, "target": params, "actor_opt": actor_optim.init(params["actor"]),
-            "critic_opt": critic_optim.init(params["critic"]),
-            "noise_scale": jnp.asarray(d.param_noise_std, jnp.float32), "noise_distance": jnp.zeros(()),
-            "replay": replay.init(example), "updates": jnp.zeros((), jnp.int32)}
+    example = {
+      "obs": jnp.zeros(env.observation_size),
+      "action": jnp.zeros(env.action_size),
+      "reward": jnp.zeros(()),
+      "next_obs": jnp.zeros(env.observation_size),
+      "terminated": jnp.zeros(()),
+    }
+    return {
+      "params": params,
+      "target": params,
+      "actor_opt": actor_optim.init(params["actor"]),
+      "critic_opt": critic_optim.init(params["critic"]),
+      "noise_scale": jnp.asarray(d.param_noise_std, jnp.float32),
+      "noise_distance": jnp.zeros(()),
+      "replay": replay.init(example),
+      "updates": jnp.zeros((), jnp.int32),
+    }
 
   # --- the target, the losses, the update ---------------------------------------------------------
   def td_target(target, reward, terminated, next_obs):
@@ -130,8 +142,11 @@ def make(cfg: Config, env) -> DDPG:
   def perturb(actor_params, key, scale):
     """The actor's weights plus N(0, scale^2) noise; layer-norm parameters are not perturbed."""
     flat, unravel = jax.flatten_util.ravel_pytree(actor_params)
-    mask, _ = jax.flatten_util.ravel_pytree(jax.tree_util.tree_map_with_path(
-        lambda path, x: jnp.full(x.shape, 0.0 if _is_layer_norm(path) else 1.0, x.dtype), actor_params))
+    mask, _ = jax.flatten_util.ravel_pytree(
+      jax.tree_util.tree_map_with_path(
+        lambda path, x: jnp.full(x.shape, 0.0 if _is_layer_norm(path) else 1.0, x.dtype), actor_params
+      )
+    )
     return unravel(flat + scale * mask * jax.random.normal(key, flat.shape, flat.dtype))
 
   def action_distance(actor_params, key, scale, obs):
@@ -155,14 +170,22 @@ def make(cfg: Config, env) -> DDPG:
     a_loss, a_grads = jax.value_and_grad(actor_loss)(ts.params["actor"], ts.params["critic"], obs)
     c_upd, critic_opt = critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
     a_upd, actor_opt = actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
-    params = {"actor": optax.apply_updates(ts.params["actor"], a_upd),
-              "critic": optax.apply_updates(ts.params["critic"], c_upd)}
+    params = {
+      "actor": optax.apply_updates(ts.params["actor"], a_upd),
+      "critic": optax.apply_updates(ts.params["critic"], c_upd),
+    }
 
     adapt = ts.updates % d.adapt_every == 0
     dist = action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
-    new = dict(params=params, target=polyak(ts.target, params), actor_opt=actor_opt, critic_opt=critic_opt,
-               noise_scale=jnp.where(adapt, adapt_scale(ts.noise_scale, dist), ts.noise_scale),
-               noise_distance=jnp.where(adapt, dist, ts.noise_distance), updates=ts.updates + 1)
+    new = dict(
+      params=params,
+      target=polyak(ts.target, params),
+      actor_opt=actor_opt,
+      critic_opt=critic_opt,
+      noise_scale=jnp.where(adapt, adapt_scale(ts.noise_scale, dist), ts.noise_scale),
+      noise_distance=jnp.where(adapt, dist, ts.noise_distance),
+      updates=ts.updates + 1,
+    )
     active = (ts.steps >= d.warmup_steps) & (replay.size(ts.replay) >= d.batch_size)
     old = {k: getattr(ts, k) for k in LEARNER}
     new = jax.tree.map(lambda n, o: jnp.where(active, n, o), new, old)
@@ -170,8 +193,10 @@ def make(cfg: Config, env) -> DDPG:
 
   def learn(ts: TrainState, key):
     """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile."""
+
     def body(learner, k):
       return update(ts.replace(**learner), k)
+
     learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, jax.random.split(key, d.updates_per_step))
     return ts.replace(**learner), info
 
@@ -184,11 +209,13 @@ def make(cfg: Config, env) -> DDPG:
     def act_noisy(obs, _):
       return jax.vmap(actor.apply)(noisy, norm(stats, obs)), {}
 
-    rs, buf, steps, tr = rollout.collect(restarter, act_noisy, ts.restarts, ts.buffer, ts.steps, ts.ratio,
-                                         k_roll, d.steps_per_update)
+    rs, buf, steps, tr = rollout.collect(
+      restarter, act_noisy, ts.restarts, ts.buffer, ts.steps, ts.ratio, k_roll, d.steps_per_update
+    )
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
-    delta = (td_target(ts.target, tr["reward"], tr["terminated"], next_obs)
-             - critic.apply(ts.params["critic"], obs, tr["action"]))
+    delta = td_target(ts.target, tr["reward"], tr["terminated"], next_obs) - critic.apply(
+      ts.params["critic"], obs, tr["action"]
+    )
     buf, refreshed = starts.feed(cfg.starts, buffer, buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
@@ -205,12 +232,38 @@ def make(cfg: Config, env) -> DDPG:
 
   def chunk_metrics(ts: TrainState) -> dict:
     """At a chunk's end: the current noise scale and distance (not their chunk means), counters."""
-    return {"noise_scale": ts.noise_scale, "noise_distance": ts.noise_distance, "updates": ts.updates,
-            "replay_fill": replay.size(ts.replay).astype(jnp.float32)}
+    return {
+      "noise_scale": ts.noise_scale,
+      "noise_distance": ts.noise_distance,
+      "updates": ts.updates,
+      "replay_fill": replay.size(ts.replay).astype(jnp.float32),
+    }
 
-  run = loop.make(cfg, env, restarter, buffer, steps_per_iter, TrainState, init_agent, iteration,
-                  act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs), chunk_metrics=chunk_metrics)
-  return DDPG(init=run.init, chunk=run.chunk, train=run.train, iterate=run.iterate, act=act, td_target=td_target,
-              polyak=polyak, perturb=perturb, action_distance=action_distance, adapt_scale=adapt_scale,
-              replay=replay, steps_per_iter=steps_per_iter, iters_per_chunk=run.iters_per_chunk,
-              num_chunks=run.num_chunks)
+  run = loop.make(
+    cfg,
+    env,
+    restarter,
+    buffer,
+    steps_per_iter,
+    TrainState,
+    init_agent,
+    iteration,
+    act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs),
+    chunk_metrics=chunk_metrics,
+  )
+  return DDPG(
+    init=run.init,
+    chunk=run.chunk,
+    train=run.train,
+    iterate=run.iterate,
+    act=act,
+    td_target=td_target,
+    polyak=polyak,
+    perturb=perturb,
+    action_distance=action_distance,
+    adapt_scale=adapt_scale,
+    replay=replay,
+    steps_per_iter=steps_per_iter,
+    iters_per_chunk=run.iters_per_chunk,
+    num_chunks=run.num_chunks,
+  )

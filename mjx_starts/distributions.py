@@ -15,6 +15,7 @@ env action in [-1, 1] and so in what their density and entropy are:
 Shapes: ``loc``, ``scale`` and raw actions are ``[..., action_size]``; log-probabilities and
 entropies ``[...]``.
 """
+
 from __future__ import annotations
 
 from typing import Callable, NamedTuple
@@ -26,11 +27,11 @@ NAMES = ("gaussian", "tanh_normal")
 
 
 class Distribution(NamedTuple):
-  sample: Callable     # sample(loc, scale, key) -> raw
-  log_prob: Callable   # log_prob(loc, scale, raw) -> log-density of the env action made from raw
-  entropy: Callable    # entropy(loc, scale, key) -> entropy of the env action (an estimate for tanh)
-  squash: Callable     # squash(raw) -> env action in [-1, 1]
-  mode: Callable       # mode(loc) -> deterministic env action
+  sample: Callable  # sample(loc, scale, key) -> raw
+  log_prob: Callable  # log_prob(loc, scale, raw) -> log-density of the env action made from raw
+  entropy: Callable  # entropy(loc, scale, key) -> entropy of the env action (an estimate for tanh)
+  squash: Callable  # squash(raw) -> env action in [-1, 1]
+  mode: Callable  # mode(loc) -> deterministic env action
 
 
 def normal_log_prob(loc, scale, x):
@@ -55,19 +56,19 @@ def _clip(x):
 
 
 gaussian = Distribution(
-    sample=_sample,
-    log_prob=normal_log_prob,
-    entropy=lambda loc, scale, key: normal_entropy(jnp.broadcast_to(scale, loc.shape)),
-    squash=_clip,
-    mode=_clip,
+  sample=_sample,
+  log_prob=normal_log_prob,
+  entropy=lambda loc, scale, key: normal_entropy(jnp.broadcast_to(scale, loc.shape)),
+  squash=_clip,
+  mode=_clip,
 )
 
 tanh_normal = Distribution(
-    sample=_sample,
-    log_prob=lambda loc, scale, raw: normal_log_prob(loc, scale, raw) - jnp.sum(tanh_log_det(raw), axis=-1),
-    entropy=lambda loc, scale, key: normal_entropy(scale) + jnp.sum(tanh_log_det(_sample(loc, scale, key)), axis=-1),
-    squash=jnp.tanh,
-    mode=jnp.tanh,
+  sample=_sample,
+  log_prob=lambda loc, scale, raw: normal_log_prob(loc, scale, raw) - jnp.sum(tanh_log_det(raw), axis=-1),
+  entropy=lambda loc, scale, key: normal_entropy(scale) + jnp.sum(tanh_log_det(_sample(loc, scale, key)), axis=-1),
+  squash=jnp.tanh,
+  mode=jnp.tanh,
 )
 
 

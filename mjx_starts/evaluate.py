@@ -1,4 +1,5 @@
 """Evaluation from the original start distribution only (never from buffered starts), inside the compiled program."""
+
 from __future__ import annotations
 
 from typing import Callable

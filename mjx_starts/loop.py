@@ -16,6 +16,7 @@ pure functions over the training state:
 Chunk arithmetic: a chunk is ``max(1, eval.every // steps_per_iter)`` iterations, and a run the
 fewest chunks that reach `total_steps`.
 """
+
 from __future__ import annotations
 
 from typing import Any, Callable, NamedTuple, Optional
@@ -33,11 +34,11 @@ class TrainState:
   """The fields every agent's training state has; an agent's state subclasses it with its own."""
 
   obs_stats: normalize.Stats
-  restarts: Any        # restarts.State
-  buffer: Any          # start-buffer state (a placeholder scalar without a buffer)
+  restarts: Any  # restarts.State
+  buffer: Any  # start-buffer state (a placeholder scalar without a buffer)
   key: jax.Array
-  steps: jax.Array     # training env steps so far (all envs)
-  ratio: jax.Array     # start ratio (traced, so sweeps can vmap over it)
+  steps: jax.Array  # training env steps so far (all envs)
+  ratio: jax.Array  # start ratio (traced, so sweeps can vmap over it)
 
 
 class Loop(NamedTuple):
@@ -56,10 +57,18 @@ def chunk_counts(cfg: Config, steps_per_iter: int) -> tuple[int, int]:
   return iters_per_chunk, num_chunks
 
 
-def make(cfg: Config, env, restarter, buffer, steps_per_iter: int, state_type: type,
-         init_agent: Callable[[jax.Array, jax.Array], dict], iteration: Callable[[TrainState, Any], tuple],
-         act: Callable[[TrainState, jax.Array, jax.Array], jax.Array],
-         chunk_metrics: Optional[Callable[[TrainState], dict]] = None) -> Loop:
+def make(
+  cfg: Config,
+  env,
+  restarter,
+  buffer,
+  steps_per_iter: int,
+  state_type: type,
+  init_agent: Callable[[jax.Array, jax.Array], dict],
+  iteration: Callable[[TrainState, Any], tuple],
+  act: Callable[[TrainState, jax.Array, jax.Array], jax.Array],
+  chunk_metrics: Optional[Callable[[TrainState], dict]] = None,
+) -> Loop:
   """The loop of one agent.
 
   Args:
@@ -83,9 +92,15 @@ def make(cfg: Config, env, restarter, buffer, steps_per_iter: int, state_type: t
   def init(key, ratio=None) -> TrainState:
     k_a, k_b, k_env, k_next = jax.random.split(key, 4)
     buf = starts.init_buffer(restarter, buffer)
-    return state_type(**init_agent(k_a, k_b), obs_stats=normalize.init(env.observation_size),
-                      restarts=restarter.init(k_env, buf), buffer=buf, key=k_next, steps=jnp.zeros((), jnp.int32),
-                      ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32))
+    return state_type(
+      **init_agent(k_a, k_b),
+      obs_stats=normalize.init(env.observation_size),
+      restarts=restarter.init(k_env, buf),
+      buffer=buf,
+      key=k_next,
+      steps=jnp.zeros((), jnp.int32),
+      ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32),
+    )
 
   def iterate(ts: TrainState):
     return jax.lax.scan(iteration, ts, None, iters_per_chunk)
@@ -106,5 +121,6 @@ def make(cfg: Config, env, restarter, buffer, steps_per_iter: int, state_type: t
     ts = init(key, ratio)
     return jax.lax.scan(lambda s, _: chunk(s), ts, None, num_chunks)
 
-  return Loop(init=init, iterate=iterate, chunk=chunk, train=train, iters_per_chunk=iters_per_chunk,
-              num_chunks=num_chunks)
+  return Loop(
+    init=init, iterate=iterate, chunk=chunk, train=train, iters_per_chunk=iters_per_chunk, num_chunks=num_chunks
+  )

@@ -1,4 +1,5 @@
 """Flax networks of the agents: MLPs, PPO's policies and value net, DDPG's actor and critic."""
+
 from __future__ import annotations
 
 import math
@@ -7,7 +8,6 @@ from typing import Sequence
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-
 
 ACTIVATIONS = ("tanh", "swish", "relu")
 KERNEL_INITS = ("orthogonal", "lecun_uniform")
@@ -21,22 +21,26 @@ def orthogonal(scale: float = 1.0):
   positive (flax's `orthogonal`), but no QR custom call, whose batched form under `vmap` deadlocked
   XLA:CPU with jaxlib 0.10 (see mjx_starts/runtime.py).
   """
+
   def init(key, shape, dtype=jnp.float32):
     rows, cols = math.prod(shape[:-1]), shape[-1]
     n, m = max(rows, cols), min(rows, cols)
     q = _orthonormal_columns(jax.random.normal(key, (n, m), jnp.float32))
     q = q if rows >= cols else q.T
     return (scale * q).reshape(shape).astype(dtype)
+
   return init
 
 
 def _orthonormal_columns(a):
   """Columns of `a` [n, m] (n >= m) made orthonormal, in order (Gram-Schmidt, two passes)."""
+
   def column(j, q):
     v = a[:, j]
     for _ in range(2):
-      v = v - q @ (q.T @ v)   # columns >= j of q are still zero
+      v = v - q @ (q.T @ v)  # columns >= j of q are still zero
     return q.at[:, j].set(v / jnp.linalg.norm(v))
+
   return jax.lax.fori_loop(0, a.shape[1], column, jnp.zeros_like(a))
 
 

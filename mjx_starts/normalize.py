@@ -1,4 +1,5 @@
 """Running observation statistics (parallel Welford), as pure functions over a small state."""
+
 from __future__ import annotations
 
 from typing import Callable, NamedTuple
@@ -49,6 +50,7 @@ class Normalizer(NamedTuple):
 def make(enabled: bool) -> Normalizer:
   """``apply(stats, obs)``: normalised and clipped obs, or obs as given when not ``enabled``;
   ``update(stats, x)``: `update`, or the statistics unchanged when not ``enabled``."""
+
   def apply_bound(stats: Stats, obs: jax.Array) -> jax.Array:
     return apply(stats, obs, enabled)
 

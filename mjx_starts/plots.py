@@ -1,4 +1,5 @@
 """Learning curves as in the paper's figures: mean with a standard-error band across seeds."""
+
 from __future__ import annotations
 
 import collections
@@ -33,8 +34,10 @@ def mean_se(rows: list[dict], metric: str, group: str = "ratio"):
 def curves(metrics_path: str, out_png: str, metrics=None, title: str = "", labels=None):
   """Draw each metric (default: eval_success where present, and eval_return) against training steps."""
   import matplotlib
+
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
+
   rows = load(metrics_path)
   if metrics is None:
     metrics = [m for m in ("eval_success", "eval_return") if any(m in r for r in rows)]

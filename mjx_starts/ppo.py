@@ -20,6 +20,7 @@ original starts), and ``train(key) -> (state, metrics)`` (every chunk in one `la
 `jax.vmap(train)` over keys is a seed sweep; `train` also takes the start ratio, so a sweep can vmap
 over ratios.
 """
+
 from __future__ import annotations
 
 from typing import Any, NamedTuple
@@ -38,7 +39,7 @@ from mjx_starts.networks import GaussianPolicy, StateDependentPolicy, Value
 class TrainState(loop.TrainState):
   """`loop.TrainState` (obs_stats, restarts, buffer, key, steps, ratio) and PPO's own fields."""
 
-  params: Any          # {'policy': ..., 'value': ...}
+  params: Any  # {'policy': ..., 'value': ...}
   opt_state: Any
 
 
@@ -63,6 +64,7 @@ def gae(reward, terminated, done, v, v_next, gamma, lam, truncated=None, advanta
     d, end = x
     lam_adv = d + gamma * lam * (1.0 - end) * acc
     return lam_adv, (lam_adv, d + gamma * (1.0 - end) * acc)
+
   _, (lam_adv, td_adv) = jax.lax.scan(back, jnp.zeros_like(delta[0]), (masked, done), reverse=True)
   return delta, (lam_adv if advantage == "gae" else td_adv), lam_adv + v
 
@@ -71,8 +73,8 @@ class PPO(NamedTuple):
   init: Any
   chunk: Any
   train: Any
-  iterate: Any         # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
-  act: Any             # act(params, obs_stats, obs, key, deterministic) -> action
+  iterate: Any  # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
+  act: Any  # act(params, obs_stats, obs, key, deterministic) -> action
   steps_per_iter: int
   iters_per_chunk: int
   num_chunks: int
@@ -124,8 +126,17 @@ def make(cfg: Config, env) -> PPO:
 
   def advantages(d, v, v_next):
     """(delta, adv, target) of segment-shaped data d [seg, M] with values v, v_next [seg, M]."""
-    return gae(p.reward_scaling * d["reward"], d["terminated"], d["done"], v, v_next, p.gamma, p.gae_lambda,
-               truncated=d["truncated"] if p.truncation == "mask" else None, advantage=p.advantage)
+    return gae(
+      p.reward_scaling * d["reward"],
+      d["terminated"],
+      d["done"],
+      v,
+      v_next,
+      p.gamma,
+      p.gae_lambda,
+      truncated=d["truncated"] if p.truncation == "mask" else None,
+      advantage=p.advantage,
+    )
 
   # --- the loss -----------------------------------------------------------------------------------
   def loss_fn(params, mb, key):
@@ -147,8 +158,14 @@ def make(cfg: Config, env) -> PPO:
     v_loss = 0.5 * jnp.square(v - target).mean()
     entropy = dist.entropy(loc, scale, key).mean()
     total = pg + p.value_coef * v_loss - p.entropy_coef * entropy
-    return total, {"policy_loss": pg, "value_loss": v_loss, "entropy": entropy, "policy_scale": scale.mean(),
-                   "approx_kl": (mb["logp"] - logp).mean(), "clip_frac": (jnp.abs(ratio - 1) > p.clip_eps).mean()}
+    return total, {
+      "policy_loss": pg,
+      "value_loss": v_loss,
+      "entropy": entropy,
+      "policy_scale": scale.mean(),
+      "approx_kl": (mb["logp"] - logp).mean(),
+      "clip_frac": (jnp.abs(ratio - 1) > p.clip_eps).mean(),
+    }
 
   # --- one iteration: rollout, buffer insert, update ------------------------------------------------
   def iteration(ts: TrainState, _):
@@ -160,8 +177,9 @@ def make(cfg: Config, env) -> PPO:
       raw = dist.sample(loc, scale, k)
       return dist.squash(raw), {"raw_action": raw, "logp": dist.log_prob(loc, scale, raw)}
 
-    rs, buf, steps, tr = rollout.collect(restarter, act_raw, ts.restarts, ts.buffer, ts.steps, ts.ratio,
-                                         k_roll, p.unroll_length)
+    rs, buf, steps, tr = rollout.collect(
+      restarter, act_raw, ts.restarts, ts.buffer, ts.steps, ts.ratio, k_roll, p.unroll_length
+    )
     if p.obs_stats_update == "before":
       stats = obs_norm.update(stats, tr["obs"])
     d = {k: tr[k] for k in ("reward", "terminated", "truncated", "done")}
@@ -193,6 +211,7 @@ def make(cfg: Config, env) -> PPO:
         grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, k_mb)
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return (optax.apply_updates(params, updates), opt_state), info
+
       k_mbs = jax.random.split(jax.random.fold_in(k, 1), p.num_minibatches)
       return jax.lax.scan(minibatch, (params, opt_state), (mbs, k_mbs))
 
@@ -206,7 +225,24 @@ def make(cfg: Config, env) -> PPO:
     ts = ts.replace(params=params, opt_state=opt_state, obs_stats=stats, restarts=rs, buffer=buf, key=key, steps=steps)
     return ts, metrics
 
-  run = loop.make(cfg, env, restarter, buffer, steps_per_iter, TrainState, init_agent, iteration,
-                  act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval))
-  return PPO(init=run.init, chunk=run.chunk, train=run.train, iterate=run.iterate, act=act,
-             steps_per_iter=steps_per_iter, iters_per_chunk=run.iters_per_chunk, num_chunks=run.num_chunks)
+  run = loop.make(
+    cfg,
+    env,
+    restarter,
+    buffer,
+    steps_per_iter,
+    TrainState,
+    init_agent,
+    iteration,
+    act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval),
+  )
+  return PPO(
+    init=run.init,
+    chunk=run.chunk,
+    train=run.train,
+    iterate=run.iterate,
+    act=act,
+    steps_per_iter=steps_per_iter,
+    iters_per_chunk=run.iters_per_chunk,
+    num_chunks=run.num_chunks,
+  )

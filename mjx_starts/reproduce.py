@@ -24,6 +24,7 @@ sweep splits into calls), `--plot-only` draws from the metrics already in `<out>
 of each arm (compile included, summed over resumed calls) and the device kind go to
 `<out>/<config name>/reproduce.json`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,8 +44,8 @@ import numpy as np
 from mjx_starts import config as config_lib, plots
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "paper")
-TARGET = 0.9          # "steps to reach 90 % success": first evaluation where the mean over seeds >= 0.9
-FULL_ROUNDS = 5       # a seed "reaches 100 %" with success 1.0 in this many consecutive evaluations
+TARGET = 0.9  # "steps to reach 90 % success": first evaluation where the mean over seeds >= 0.9
+FULL_ROUNDS = 5  # a seed "reaches 100 %" with success 1.0 in this many consecutive evaluations
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,21 +55,36 @@ class Figure:
   name: str
   title: str
   metric: str
-  panels: tuple                     # ((panel title, (config name, ...)), ...)
+  panels: tuple  # ((panel title, (config name, ...)), ...)
   hit_within: Optional[int] = None  # keep only runs with a training goal hit within this many steps
-  keep: Optional[int] = None        # seeds each arm should keep after the filter (the paper's count)
+  keep: Optional[int] = None  # seeds each arm should keep after the filter (the paper's count)
 
 
 FIGURES = {
-    "fig2": Figure("fig2", "FetchReach (paper Figure 2)", "eval_success",
-                   (("PPO", ("fig2_fetch_reach_ppo_baseline", "fig2_fetch_reach_ppo_episodic")),
-                    ("DDPG", ("fig2_fetch_reach_ddpg_baseline", "fig2_fetch_reach_ddpg_episodic")))),
-    "fig3": Figure("fig3", "Thrower, PPO (paper Figure 3)", "eval_any_success",
-                   (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
-                   hit_within=50_000, keep=42),
-    # Not a paper figure: Figure 2's PPO protocol on our harder 4-joint FetchReach (README, Environments).
-    "fig2_joints": Figure("fig2_joints", "FetchReachJoints, PPO (Figure 2 protocol)", "eval_success",
-                          (("PPO", ("fig2_fetch_reach_joints_ppo_baseline", "fig2_fetch_reach_joints_ppo_episodic")),)),
+  "fig2": Figure(
+    "fig2",
+    "FetchReach (paper Figure 2)",
+    "eval_success",
+    (
+      ("PPO", ("fig2_fetch_reach_ppo_baseline", "fig2_fetch_reach_ppo_episodic")),
+      ("DDPG", ("fig2_fetch_reach_ddpg_baseline", "fig2_fetch_reach_ddpg_episodic")),
+    ),
+  ),
+  "fig3": Figure(
+    "fig3",
+    "Thrower, PPO (paper Figure 3)",
+    "eval_any_success",
+    (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
+    hit_within=50_000,
+    keep=42,
+  ),
+  # Not a paper figure: Figure 2's PPO protocol on our harder 4-joint FetchReach (README, Environments).
+  "fig2_joints": Figure(
+    "fig2_joints",
+    "FetchReachJoints, PPO (Figure 2 protocol)",
+    "eval_success",
+    (("PPO", ("fig2_fetch_reach_joints_ppo_baseline", "fig2_fetch_reach_joints_ppo_episodic")),),
+  ),
 }
 
 
@@ -85,8 +101,11 @@ def load_config(name: str, overrides: tuple = ()):
 def hit_runs(rows: list[dict], within: int) -> set:
   """(ratio, seed) of the runs with a goal hit from an original start in a chunk ending at or before
   `within` steps (`train_hits_original`, else `train_success` for older metrics files)."""
-  return {(r["ratio"], r["seed"]) for r in rows
-          if r["steps"] <= within and r.get("train_hits_original", r.get("train_success", 0.0)) > 0}
+  return {
+    (r["ratio"], r["seed"])
+    for r in rows
+    if r["steps"] <= within and r.get("train_hits_original", r.get("train_success", 0.0)) > 0
+  }
 
 
 def seeds_needed(hits: int, measured: int, keep: int = 42, confidence: float = 0.95, multiple: int = 8) -> int:
@@ -96,6 +115,7 @@ def seeds_needed(hits: int, measured: int, keep: int = 42, confidence: float = 0
   after a few seeds, so the probability is the Beta-Binomial predictive one (uniform prior on the
   rate, updated with the measurement), not the Binomial at the measured rate."""
   import scipy.stats
+
   if not 0 < hits <= measured:
     raise ValueError(f"hits: got {hits} of {measured}; allowed: 1 to {measured} (no hit leaves nothing to plan on)")
   n = multiple
@@ -138,13 +158,19 @@ def summarize(rows: list[dict], metric: str) -> dict:
       if at is not None:
         learned.append(s[at][1])
     reached = np.nonzero(mean >= TARGET - 1e-9)[0]
-    out[ratio] = {"seeds": len(series), "final": float(mean[-1]), "final_se": float(se[-1]),
-                  "auc": float(np.mean(aucs)), "auc_se": _se(aucs),
-                  "steps_to_target": int(steps[reached[0]]) if len(reached) else None,
-                  "full_share": len(learned) / len(series), "full_seeds": len(learned),
-                  "learned": float(np.mean(learned)) if learned else None,
-                  "learned_se": _se(learned) if learned else None,
-                  "curve": (steps, mean, se)}
+    out[ratio] = {
+      "seeds": len(series),
+      "final": float(mean[-1]),
+      "final_se": float(se[-1]),
+      "auc": float(np.mean(aucs)),
+      "auc_se": _se(aucs),
+      "steps_to_target": int(steps[reached[0]]) if len(reached) else None,
+      "full_share": len(learned) / len(series),
+      "full_seeds": len(learned),
+      "learned": float(np.mean(learned)) if learned else None,
+      "learned_se": _se(learned) if learned else None,
+      "curve": (steps, mean, se),
+    }
   return out
 
 
@@ -163,11 +189,20 @@ def _streak_start(values, n: int):
 
 
 # --- running ----------------------------------------------------------------------------------------
-def run(fig: Figure, out: str, resume: bool = False, max_chunks: Optional[int] = None, only: str = "",
-        overrides: tuple = (), progress: bool = True):
+def run(
+  fig: Figure,
+  out: str,
+  resume: bool = False,
+  max_chunks: Optional[int] = None,
+  only: str = "",
+  overrides: tuple = (),
+  progress: bool = True,
+):
   """Train every arm of `fig` (each one vmapped program); records wall-clock and card per arm."""
   import jax
+
   from mjx_starts import runner
+
   for name in arms(fig, only):
     cfg = load_config(name, overrides)
     folder = os.path.join(out, cfg.name)
@@ -180,9 +215,14 @@ def run(fig: Figure, out: str, resume: bool = False, max_chunks: Optional[int] =
     folder, loop_s = runner.run(cfg, out, resume=resume, max_chunks=max_chunks, progress=progress)
     wall = time.time() - t0
     record = _read_json(record_path) if resume else {}
-    record = {"wall_s": record.get("wall_s", 0.0) + wall, "loop_s": record.get("loop_s", 0.0) + loop_s,
-              "calls": record.get("calls", 0) + 1, "device": jax.devices()[0].device_kind,
-              "chunks": _last_chunk(os.path.join(folder, "metrics.jsonl")), "num_chunks": algo.num_chunks}
+    record = {
+      "wall_s": record.get("wall_s", 0.0) + wall,
+      "loop_s": record.get("loop_s", 0.0) + loop_s,
+      "calls": record.get("calls", 0) + 1,
+      "device": jax.devices()[0].device_kind,
+      "chunks": _last_chunk(os.path.join(folder, "metrics.jsonl")),
+      "num_chunks": algo.num_chunks,
+    }
     with open(record_path, "w") as f:
       json.dump(record, f, indent=1)
     print(f"{cfg.name}: {wall:.0f} s this call, {record['chunks']}/{algo.num_chunks} chunks")
@@ -211,6 +251,7 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   with (`<out>/<arm>/config.yaml`); returns (png, md, table rows). Arms without metrics are left out
   (and named in the table)."""
   import matplotlib
+
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
 
@@ -233,15 +274,26 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
       for ratio in sorted({r for r, _ in run_seeds}):
         s = stats.get(ratio)
         label = _line_label(cfg, ratio)
-        table.append({"arm": f"{panel} {label}", "config": cfg.name, "ratio": ratio,
-                      "seeds_run": sum(1 for r, _ in run_seeds if r == ratio),
-                      "seeds": s["seeds"] if s else 0,
-                      "final": s["final"] if s else None, "final_se": s["final_se"] if s else None,
-                      "steps_to_target": s["steps_to_target"] if s else None,
-                      "full_share": s["full_share"] if s else None, "full_seeds": s["full_seeds"] if s else 0,
-                      "auc": s["auc"] if s else None, "auc_se": s["auc_se"] if s else None,
-                      "learned": s["learned"] if s else None, "learned_se": s["learned_se"] if s else None,
-                      "wall_s": record.get("wall_s"), "device": record.get("device")})
+        table.append(
+          {
+            "arm": f"{panel} {label}",
+            "config": cfg.name,
+            "ratio": ratio,
+            "seeds_run": sum(1 for r, _ in run_seeds if r == ratio),
+            "seeds": s["seeds"] if s else 0,
+            "final": s["final"] if s else None,
+            "final_se": s["final_se"] if s else None,
+            "steps_to_target": s["steps_to_target"] if s else None,
+            "full_share": s["full_share"] if s else None,
+            "full_seeds": s["full_seeds"] if s else 0,
+            "auc": s["auc"] if s else None,
+            "auc_se": s["auc_se"] if s else None,
+            "learned": s["learned"] if s else None,
+            "learned_se": s["learned_se"] if s else None,
+            "wall_s": record.get("wall_s"),
+            "device": record.get("device"),
+          }
+        )
         if s:
           shown = label if fig.hit_within is None else f"{label} ({s['seeds']}/{table[-1]['seeds_run']} seeds)"
           lines.append((ratio, label, shown, s["curve"]))
@@ -257,8 +309,16 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
     if lines:
       ax.legend(loc="lower right")
     else:
-      ax.text(0.5, 0.5, "not run:\n" + "\n".join(names), ha="center", va="center", transform=ax.transAxes,
-              fontsize=8, color="gray")
+      ax.text(
+        0.5,
+        0.5,
+        "not run:\n" + "\n".join(names),
+        ha="center",
+        va="center",
+        transform=ax.transAxes,
+        fontsize=8,
+        color="gray",
+      )
   mpl_fig.suptitle(fig.title)
   mpl_fig.tight_layout()
   os.makedirs(out, exist_ok=True)
@@ -273,20 +333,30 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
 
 
 def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
-  lines = [f"## {fig.title}", "",
-           f"Metric `{fig.metric}`; ± is the standard error across seeds. Final: the last evaluation. "
-           "AUC: each seed's mean success over all evaluations (area under its curve, 0 to 1). "
-           f"Steps to {TARGET:.0%}: first evaluation where the mean over seeds reaches it. Reaching 100 %: "
-           f"success 1.0 in {FULL_ROUNDS} consecutive evaluations; steps to 100 %: where that streak begins, "
-           "over the seeds that reach it. Wall-clock: the arm's whole program (all its ratios), "
-           "compile included.", ""]
+  lines = [
+    f"## {fig.title}",
+    "",
+    f"Metric `{fig.metric}`; ± is the standard error across seeds. Final: the last evaluation. "
+    "AUC: each seed's mean success over all evaluations (area under its curve, 0 to 1). "
+    f"Steps to {TARGET:.0%}: first evaluation where the mean over seeds reaches it. Reaching 100 %: "
+    f"success 1.0 in {FULL_ROUNDS} consecutive evaluations; steps to 100 %: where that streak begins, "
+    "over the seeds that reach it. Wall-clock: the arm's whole program (all its ratios), "
+    "compile included.",
+    "",
+  ]
   if fig.hit_within is not None:
-    lines += [f"Seed filter (paper 5.1.2): only seeds with a training goal hit within their first "
-              f"{fig.hit_within:,} steps are kept; 'seeds' shows kept / run"
-              + (f", marked where fewer than the paper's {fig.keep} were kept" if fig.keep else "") + ".", ""]
-  lines += ["| arm | seeds | final success | AUC | steps to 90 % | seeds reaching 100 % | steps to 100 % "
-            "| wall-clock | device |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+      f"Seed filter (paper 5.1.2): only seeds with a training goal hit within their first "
+      f"{fig.hit_within:,} steps are kept; 'seeds' shows kept / run"
+      + (f", marked where fewer than the paper's {fig.keep} were kept" if fig.keep else "")
+      + ".",
+      "",
+    ]
+  lines += [
+    "| arm | seeds | final success | AUC | steps to 90 % | seeds reaching 100 % | steps to 100 % "
+    "| wall-clock | device |",
+    "|---|---|---|---|---|---|---|---|---|",
+  ]
   for t in table:
     seeds = f"{t['seeds']} / {t['seeds_run']}" if fig.hit_within is not None else f"{t['seeds']}"
     if fig.keep and t["seeds"] < fig.keep:
@@ -299,24 +369,32 @@ def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
     auc = "–" if t["auc"] is None else f"{t['auc']:.3f} ± {t['auc_se']:.3f}"
     learned = "–" if t["learned"] is None else f"{t['learned']:,.0f} ± {t['learned_se']:,.0f}"
     wall = "–" if t["wall_s"] is None else f"{t['wall_s']:.0f} s"
-    lines.append(f"| {t['arm']} | {seeds} | {final} | {auc} | {reach} | {full} | {learned} | {wall} "
-                 f"| {t['device'] or '–'} |")
+    lines.append(
+      f"| {t['arm']} | {seeds} | {final} | {auc} | {reach} | {full} | {learned} | {wall} | {t['device'] or '–'} |"
+    )
   if missing:
     lines += ["", "No metrics yet for: " + ", ".join(missing)]
   return "\n".join(lines) + "\n"
 
 
 def main(argv=None):
-  parser = argparse.ArgumentParser(prog="python -m mjx_starts.reproduce", description=__doc__,
-                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser = argparse.ArgumentParser(
+    prog="python -m mjx_starts.reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+  )
   parser.add_argument("figure", choices=sorted(FIGURES))
   parser.add_argument("--out", default="runs", help="folder for run folders and the figure (default: runs)")
   parser.add_argument("--max-chunks", type=int, default=None, help="run at most this many more chunks per arm")
   parser.add_argument("--resume", action="store_true", help="continue each arm from its last checkpoint")
   parser.add_argument("--plot-only", action="store_true", help="draw the figure and table from existing metrics")
   parser.add_argument("--only", default="", help="run only the arms whose config name contains this")
-  parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                      help="config override for every arm (e.g. num_seeds=2), repeatable")
+  parser.add_argument(
+    "--set",
+    dest="overrides",
+    action="append",
+    default=[],
+    metavar="KEY=VALUE",
+    help="config override for every arm (e.g. num_seeds=2), repeatable",
+  )
   parser.add_argument("--no-progress", action="store_true")
   args = parser.parse_args(argv)
   fig = FIGURES[args.figure]
@@ -330,9 +408,17 @@ def main(argv=None):
     parser.exit(2, f"config error: {e}\n")
   if not args.plot_only:
     from mjx_starts import runner
+
     try:
-      run(fig, args.out, resume=args.resume, max_chunks=args.max_chunks, only=args.only, overrides=overrides,
-          progress=not args.no_progress)
+      run(
+        fig,
+        args.out,
+        resume=args.resume,
+        max_chunks=args.max_chunks,
+        only=args.only,
+        overrides=overrides,
+        progress=not args.no_progress,
+      )
     except runner.NonFiniteError as e:
       parser.exit(3, f"stopped: {e}\n")
   png, md, _ = draw(fig, args.out)

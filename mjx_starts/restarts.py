@@ -40,6 +40,7 @@ and, on the first step of an episode restored from the flat buffer, the buffer s
 (`start_index`, with the buffer's `writes` when it was sampled, `start_sampled_at`), so the agent can
 write that state's new TD error back as its priority (`buffers.flat(...).update_priorities`).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -75,9 +76,10 @@ def buffered_slots(ratio: float, num_envs: int, envs_key: str = "num_envs", mode
     counts = sorted({c for c in ((n // q) * q, (n // q + 1) * q) if c >= 1})
     envs = f"{envs_key} a multiple of {q} for {ratio:g} (nearest: {', '.join(map(str, counts))}), "
   raise ValueError(
-      f"got {ratio:g} with {envs_key} = {n}, i.e. {ratio * n:g} env slots, but slots mode restarts whole "
-      f"slots from the buffer (rounding would give {k}/{n} = {k / n:g}); allowed: a multiple of 1/{n} "
-      f"(nearest: {lo:g}, {hi:g}), {envs}or {mode_key} 'episodes'")
+    f"got {ratio:g} with {envs_key} = {n}, i.e. {ratio * n:g} env slots, but slots mode restarts whole "
+    f"slots from the buffer (rounding would give {k}/{n} = {k / n:g}); allowed: a multiple of 1/{n} "
+    f"(nearest: {lo:g}, {hi:g}), {envs}or {mode_key} 'episodes'"
+  )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,11 +88,11 @@ class Config:
 
   buffer: str = "none"
   mode: str = "slots"
-  horizon: Optional[int] = None          # flat buffer: steps from a buffered start (None: T)
-  start_after: int = 0                   # training steps before buffered starts begin
-  min_fill: int = 1                      # states (flat) or trajectories (episodic) needed first (>= 1)
-  pool_size: Optional[int] = None        # ready starts per pool (None: num_envs)
-  refresh: Optional[int] = None          # pool rows redrawn per step (None: ceil(pool_size / 8))
+  horizon: Optional[int] = None  # flat buffer: steps from a buffered start (None: T)
+  start_after: int = 0  # training steps before buffered starts begin
+  min_fill: int = 1  # states (flat) or trajectories (episodic) needed first (>= 1)
+  pool_size: Optional[int] = None  # ready starts per pool (None: num_envs)
+  refresh: Optional[int] = None  # pool rows redrawn per step (None: ceil(pool_size / 8))
 
   def __post_init__(self):
     if self.buffer not in BUFFERS:
@@ -137,7 +139,7 @@ class Pool:
   origin: Origin
   buffered: jax.Array  # [pool_size] bool
   cursor: jax.Array  # next unused row (mod pool_size)
-  fill: jax.Array    # next row to redraw (mod pool_size), round-robin
+  fill: jax.Array  # next row to redraw (mod pool_size), round-robin
 
 
 @chex.dataclass(frozen=True)
@@ -145,13 +147,13 @@ class State:
   """Batched env states [num_envs, ...] with their episode bookkeeping and the start pools."""
 
   env: Any
-  t: jax.Array            # [N] episodic step of the current state, counted from the original start
-  steps: jax.Array        # [N] steps since this episode's start
-  horizon: jax.Array      # [N] steps this episode may run before it is truncated
+  t: jax.Array  # [N] episodic step of the current state, counted from the original start
+  steps: jax.Array  # [N] steps since this episode's start
+  horizon: jax.Array  # [N] steps this episode may run before it is truncated
   from_buffer: jax.Array  # [N] bool: this episode started from a restored buffered state
-  origin: Origin          # [N]
-  ep_return: jax.Array    # [N] undiscounted return so far
-  traj: Any               # episodic buffer only: {'states': Snapshot [N, T], 'rewards': [N, T]}, else None
+  origin: Origin  # [N]
+  ep_return: jax.Array  # [N] undiscounted return so far
+  traj: Any  # episodic buffer only: {'states': Snapshot [N, T], 'rewards': [N, T]}, else None
   originals: Pool
   buffered: Pool
   key: jax.Array
@@ -192,17 +194,35 @@ class Restarter:
     n, p = self.num_envs, self.pool_size
     env_state = self._reset(k_env, n)
     pool_env = self._reset(k_pool, p)
-    pool = Pool(env=pool_env, t=jnp.zeros(p, jnp.int32), horizon=jnp.full(p, self.T, jnp.int32),
-                origin=Origin.original(p), buffered=jnp.zeros(p, bool), cursor=jnp.zeros((), jnp.int32), fill=jnp.zeros((), jnp.int32))
+    pool = Pool(
+      env=pool_env,
+      t=jnp.zeros(p, jnp.int32),
+      horizon=jnp.full(p, self.T, jnp.int32),
+      origin=Origin.original(p),
+      buffered=jnp.zeros(p, bool),
+      cursor=jnp.zeros((), jnp.int32),
+      fill=jnp.zeros((), jnp.int32),
+    )
     traj = None
     if self.cfg.buffer == "episodic":
       snap = snapshot.take(self.env, env_state)
-      traj = {"states": jax.tree.map(lambda x: jnp.zeros((n, self.T) + x.shape[1:], x.dtype), snap),
-              "rewards": jnp.zeros((n, self.T), jnp.float32)}
-    return State(env=env_state, t=jnp.zeros(n, jnp.int32), steps=jnp.zeros(n, jnp.int32),
-                 horizon=jnp.full(n, self.T, jnp.int32), from_buffer=jnp.zeros(n, bool),
-                 origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj,
-                 originals=pool, buffered=pool, key=k_next)
+      traj = {
+        "states": jax.tree.map(lambda x: jnp.zeros((n, self.T) + x.shape[1:], x.dtype), snap),
+        "rewards": jnp.zeros((n, self.T), jnp.float32),
+      }
+    return State(
+      env=env_state,
+      t=jnp.zeros(n, jnp.int32),
+      steps=jnp.zeros(n, jnp.int32),
+      horizon=jnp.full(n, self.T, jnp.int32),
+      from_buffer=jnp.zeros(n, bool),
+      origin=Origin.original(n),
+      ep_return=jnp.zeros(n, jnp.float32),
+      traj=traj,
+      originals=pool,
+      buffered=pool,
+      key=k_next,
+    )
 
   # ----------------------------------------------------------------------------------------------
   def buffer_ready(self, buffer_state, train_steps):
@@ -252,15 +272,19 @@ class Restarter:
       items, idx, _ = self.buffer.sample(buffer_state, key, k)
       snap, t = items["snap"], items["t"]
       horizon = jnp.full(k, self.horizon, jnp.int32)
-      origin = Origin.original(k).replace(index=idx.astype(jnp.int32),
-                                          sampled_at=jnp.broadcast_to(buffer_state.writes, (k,)))
+      origin = Origin.original(k).replace(
+        index=idx.astype(jnp.int32), sampled_at=jnp.broadcast_to(buffer_state.writes, (k,))
+      )
     else:
       snap, t, info = self.buffer.sample(buffer_state, key, k)
       t = t.astype(jnp.int32)
       horizon = info["h"].astype(jnp.int32)
       origin = Origin.original(k).replace(
-          class_id=info["class_id"].astype(jnp.int32), traj_id=info["traj_id"].astype(jnp.int32),
-          t0=t, version=info["version"].astype(jnp.int32))
+        class_id=info["class_id"].astype(jnp.int32),
+        traj_id=info["traj_id"].astype(jnp.int32),
+        t0=t,
+        version=info["version"].astype(jnp.int32),
+      )
     return snapshot.restore(self.env, template, snap, batch_dims=1), t, horizon, origin
 
   def _refill(self, key, state: State, buffer_state, train_steps):
@@ -270,21 +294,26 @@ class Restarter:
     rows, p = self._refresh_rows(state.originals)
     zeros = jnp.zeros(self.refresh, jnp.int32)
     originals = p.replace(
-        env=jax.tree.map(lambda a, b: a.at[rows].set(b), p.env, fresh),
-        t=p.t.at[rows].set(zeros), horizon=p.horizon.at[rows].set(self.T),
-        origin=jax.tree.map(lambda a, b: a.at[rows].set(b), p.origin, Origin.original(self.refresh)))
+      env=jax.tree.map(lambda a, b: a.at[rows].set(b), p.env, fresh),
+      t=p.t.at[rows].set(zeros),
+      horizon=p.horizon.at[rows].set(self.T),
+      origin=jax.tree.map(lambda a, b: a.at[rows].set(b), p.origin, Origin.original(self.refresh)),
+    )
     if self.cfg.buffer == "none":
       return originals, state.buffered
     restored, t, horizon, origin = self._sample_buffered(k_buf, buffer_state, fresh)
     # A buffer that is not ready yields meaningless samples: those rows stay original starts, marked so.
     ready = self.buffer_ready(buffer_state, train_steps)
-    new = jax.tree.map(lambda r, f: jnp.where(_bcast(ready, r), r, f),
-                       (restored, t, horizon, origin),
-                       (fresh, zeros, jnp.full(self.refresh, self.T, jnp.int32), Origin.original(self.refresh)))
+    new = jax.tree.map(
+      lambda r, f: jnp.where(_bcast(ready, r), r, f),
+      (restored, t, horizon, origin),
+      (fresh, zeros, jnp.full(self.refresh, self.T, jnp.int32), Origin.original(self.refresh)),
+    )
     new = new + (jnp.broadcast_to(ready, (self.refresh,)),)
     rows, b = self._refresh_rows(state.buffered)
     env, t, horizon, origin, buffered = jax.tree.map(
-        lambda a, v: a.at[rows].set(v), (b.env, b.t, b.horizon, b.origin, b.buffered), new)
+      lambda a, v: a.at[rows].set(v), (b.env, b.t, b.horizon, b.origin, b.buffered), new
+    )
     return originals, b.replace(env=env, t=t, horizon=horizon, origin=origin, buffered=buffered)
 
   # ----------------------------------------------------------------------------------------------
@@ -308,10 +337,18 @@ class Restarter:
     ep_return = state.ep_return + nxt.reward
 
     transition = {
-        "obs": pre.obs, "action": action, "reward": nxt.reward, "next_obs": nxt.obs,
-        "terminated": terminated.astype(jnp.float32), "truncated": truncated.astype(jnp.float32),
-        "done": done.astype(jnp.float32), "from_buffer": state.from_buffer,
-        "episode_return": ep_return, "episode_length": steps, "metrics": nxt.metrics, "t": state.t,
+      "obs": pre.obs,
+      "action": action,
+      "reward": nxt.reward,
+      "next_obs": nxt.obs,
+      "terminated": terminated.astype(jnp.float32),
+      "truncated": truncated.astype(jnp.float32),
+      "done": done.astype(jnp.float32),
+      "from_buffer": state.from_buffer,
+      "episode_return": ep_return,
+      "episode_length": steps,
+      "metrics": nxt.metrics,
+      "t": state.t,
     }
     traj = state.traj
     if self.cfg.buffer == "flat":
@@ -322,13 +359,24 @@ class Restarter:
     elif self.cfg.buffer == "episodic":
       idx = jnp.arange(self.num_envs)
       pos = jnp.minimum(state.steps, self.T - 1)
-      traj = {"states": jax.tree.map(lambda a, v: a.at[idx, pos].set(v), traj["states"],
-                                     snapshot.take(self.env, pre)),
-              "rewards": traj["rewards"].at[idx, pos].set(nxt.reward)}
+      traj = {
+        "states": jax.tree.map(lambda a, v: a.at[idx, pos].set(v), traj["states"], snapshot.take(self.env, pre)),
+        "rewards": traj["rewards"].at[idx, pos].set(nxt.reward),
+      }
       o = state.origin
-      buffer_state = self.buffer.add_trajectories(buffer_state, {
-          "states": traj["states"], "rewards": traj["rewards"], "length": steps, "valid": done,
-          "class_id": o.class_id, "traj_id": o.traj_id, "t0": o.t0, "version": o.version})
+      buffer_state = self.buffer.add_trajectories(
+        buffer_state,
+        {
+          "states": traj["states"],
+          "rewards": traj["rewards"],
+          "length": steps,
+          "valid": done,
+          "class_id": o.class_id,
+          "traj_id": o.traj_id,
+          "t0": o.t0,
+          "version": o.version,
+        },
+      )
 
     # Who restarts from where: buffer slots take marked rows of the buffered pool; with none marked yet
     # (the step the buffer becomes ready), an original start.
@@ -340,19 +388,24 @@ class Restarter:
     (o_env, o_t, o_h, o_origin, _), originals = self._take(state.originals, take_orig)
 
     def pick(cur, orig, buf):
-      return jax.tree.map(lambda c, o, b: jnp.where(_bcast(take_orig, c), o, jnp.where(_bcast(take_buf, c), b, c)),
-                          cur, orig, buf)
+      return jax.tree.map(
+        lambda c, o, b: jnp.where(_bcast(take_orig, c), o, jnp.where(_bcast(take_buf, c), b, c)), cur, orig, buf
+      )
 
     env = pick(nxt, o_env, b_env)
     new = state.replace(
-        env=env,
-        t=pick(state.t + 1, o_t, b_t),
-        steps=jnp.where(done, 0, steps),
-        horizon=pick(state.horizon, o_h, b_h),
-        from_buffer=jnp.where(done, take_buf, state.from_buffer),
-        origin=pick(state.origin, o_origin, b_origin),
-        ep_return=jnp.where(done, 0.0, ep_return),
-        traj=traj, originals=originals, buffered=buffered, key=k_next)
+      env=env,
+      t=pick(state.t + 1, o_t, b_t),
+      steps=jnp.where(done, 0, steps),
+      horizon=pick(state.horizon, o_h, b_h),
+      from_buffer=jnp.where(done, take_buf, state.from_buffer),
+      origin=pick(state.origin, o_origin, b_origin),
+      ep_return=jnp.where(done, 0.0, ep_return),
+      traj=traj,
+      originals=originals,
+      buffered=buffered,
+      key=k_next,
+    )
     originals, buffered = self._refill(k_refill, new, buffer_state, train_steps)
     return new.replace(originals=originals, buffered=buffered), transition, buffer_state
 

@@ -1,4 +1,5 @@
 """Acting in the batched env with auto-resets: the rollout both agents share (env -> restarts -> agent)."""
+
 from __future__ import annotations
 
 from typing import Callable
@@ -13,6 +14,7 @@ def collect(restarter, act: Callable, rs, buf, train_steps, ratio, key, length: 
   the restarter's transition fields plus `aux` (whatever `act` returns beside the action, e.g. the
   log-probability PPO needs). `train_steps` counts env steps over all envs (it gates `start_after`).
   """
+
   def body(carry, k):
     rs, buf, n = carry
     action, aux = act(rs.env.obs, k)
@@ -29,9 +31,9 @@ def episode_metrics(transitions) -> dict:
   done = transitions["done"]
   n_done = jax.numpy.maximum(done.sum(), 1.0)
   out = {
-      "train_episode_return": (transitions["episode_return"] * done).sum() / n_done,
-      "train_episodes": done.sum(),
-      "buffered_step_share": transitions["from_buffer"].mean(),
+    "train_episode_return": (transitions["episode_return"] * done).sum() / n_done,
+    "train_episodes": done.sum(),
+    "buffered_step_share": transitions["from_buffer"].mean(),
   }
   if "success" in transitions["metrics"]:
     success = transitions["metrics"]["success"] * done

@@ -8,6 +8,7 @@ The sweep axis is seeds x ratios, flattened, and every compiled chunk covers all
 Host work happens only between chunks. A NaN or Inf in any metric stops the run after its chunk with
 a message naming the metric and the step; the last good checkpoint stays untouched.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -33,8 +34,10 @@ class NonFiniteError(RuntimeError):
 def agent_module(cfg):
   if cfg.agent == "ppo":
     from mjx_starts import ppo
+
     return ppo
   from mjx_starts import ddpg
+
   return ddpg
 
 
@@ -51,7 +54,9 @@ def build(cfg):
   """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep of `cfg` and sharded over
   `cfg.num_devices` devices (default: all visible; see `shardings`)."""
   keys, ratios, labels = sweep(cfg)
-  algo, init, chunk = _compiled(dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0, chunk_timeout=None), len(labels))
+  algo, init, chunk = _compiled(
+    dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0, chunk_timeout=None), len(labels)
+  )
   return algo, lambda: init(keys, ratios), chunk, labels
 
 
@@ -66,6 +71,7 @@ def shardings(cfg, num_runs: int, abstract_state):
   partitioner inserting the collectives. Results equal the one-device run up to reduction order.
   """
   from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
   devices = jax.devices()
   n = cfg.num_devices or len(devices)
   if n > len(devices):
@@ -74,21 +80,27 @@ def shardings(cfg, num_runs: int, abstract_state):
   if cfg.parallel == "runs":
     if num_runs % n:
       raise config_lib.ConfigError(
-          f"num_devices: got {n}, which does not divide the sweep of {num_runs} runs (num_seeds x ratios); "
-          f"allowed: a divisor of {num_runs}, or parallel: envs")
+        f"num_devices: got {n}, which does not divide the sweep of {num_runs} runs (num_seeds x ratios); "
+        f"allowed: a divisor of {num_runs}, or parallel: envs"
+      )
     return jax.tree.map(lambda _: NamedSharding(mesh, P("dev")), abstract_state)
   num_envs = getattr(cfg, cfg.agent).num_envs
   if num_envs % n:
-    raise config_lib.ConfigError(f"num_devices: got {n}, which does not divide {cfg.agent}.num_envs = {num_envs}; "
-                                 f"allowed: a divisor of {num_envs}")
+    raise config_lib.ConfigError(
+      f"num_devices: got {n}, which does not divide {cfg.agent}.num_envs = {num_envs}; allowed: a divisor of {num_envs}"
+    )
 
   def env_axis(x):
     ok = x.ndim >= 2 and x.shape[1] % n == 0
     return NamedSharding(mesh, P(None, "dev") if ok else P())
+
   replicated = NamedSharding(mesh, P())
-  return abstract_state.replace(**{
+  return abstract_state.replace(
+    **{
       f: (jax.tree.map(env_axis, v) if f == "restarts" else jax.tree.map(lambda _: replicated, v))
-      for f, v in abstract_state.items()})
+      for f, v in abstract_state.items()
+    }
+  )
 
 
 @functools.lru_cache(maxsize=4)
@@ -108,12 +120,15 @@ def _compiled(cfg, num_runs: int):
 def _check_finite(metrics: dict, step: int):
   for k, v in metrics.items():
     if not np.all(np.isfinite(v)):
-      raise NonFiniteError(f"non-finite value in metric {k!r} at training step {step}; "
-                           "the run stopped and its last good checkpoint is kept")
+      raise NonFiniteError(
+        f"non-finite value in metric {k!r} at training step {step}; "
+        "the run stopped and its last good checkpoint is kept"
+      )
 
 
-def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None,
-        progress: bool = True) -> tuple[str, float]:
+def run(
+  cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None, progress: bool = True
+) -> tuple[str, float]:
   """Train `cfg` to its end (or `max_chunks` more chunks); returns (run folder, wall seconds).
 
   Each chunk runs under `watchdog.guard`: one that does not return within `cfg.chunk_timeout`
@@ -144,8 +159,9 @@ def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[i
   first_chunk_s = None
   try:
     for c in range(start, end):
-      what = (f"chunk {c + 1} of {algo.num_chunks} of run {cfg.name!r} ({len(labels)} runs vmapped, "
-              f"{cfg.env}, {cfg.agent})")
+      what = (
+        f"chunk {c + 1} of {algo.num_chunks} of run {cfg.name!r} ({len(labels)} runs vmapped, {cfg.env}, {cfg.agent})"
+      )
       last = checkpoint.steps(ckpt_dir)
       kept = f"last good checkpoint: {os.path.join(ckpt_dir, str(last[-1]))}" if last else "no checkpoint yet"
       t_chunk = time.time()
@@ -176,6 +192,7 @@ def run(cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[i
       writer.close()
   if os.path.exists(metrics_path):
     from mjx_starts import plots
+
     plots.curves(metrics_path, os.path.join(folder, "curves.png"), title=f"{cfg.name} ({cfg.env}, {cfg.agent})")
   return folder, time.time() - t0
 
@@ -204,4 +221,5 @@ def _progress(enabled, **kwargs):
   if not enabled:
     return None
   from tqdm import tqdm
+
   return tqdm(unit="eval", **kwargs)

@@ -20,6 +20,7 @@ anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.
 A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. Both flags only affect the
 CPU backend, so they are set on GPU machines too (where JAX's CPU client still exists).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -28,8 +29,8 @@ import os
 import sys
 
 CPU_FLAGS = {
-    "xla_cpu_use_fusion_emitters": "false",
-    "xla_cpu_enable_concurrency_optimized_scheduler": "false",
+  "xla_cpu_use_fusion_emitters": "false",
+  "xla_cpu_enable_concurrency_optimized_scheduler": "false",
 }
 
 
@@ -56,8 +57,7 @@ def configure(extra: dict | None = None) -> str:
 
 # MJX's optional Warp backend (GPU-only, not used here) prints these two lines when Warp is not
 # installed; anything else it prints on import is passed through.
-_WARP_ABSENT = ("Failed to import warp: No module named 'warp'",
-                "Failed to import mujoco_warp: No module named 'warp'")
+_WARP_ABSENT = ("Failed to import warp: No module named 'warp'", "Failed to import mujoco_warp: No module named 'warp'")
 
 
 def _import_mjx_quietly():

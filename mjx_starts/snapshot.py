@@ -12,6 +12,7 @@ The stored fields are named, never MuJoCo's ``mjtState`` bits (they shifted betw
 
 All functions are shape-polymorphic: they work on a single state or, unchanged, on a batch.
 """
+
 from __future__ import annotations
 
 from typing import Any, Mapping
@@ -54,10 +55,10 @@ def take(env, state) -> Snapshot:
   """Snapshot of a (batched or single) Brax-style env state."""
   data = state.pipeline_state
   return Snapshot(
-      data={f: getattr(data, f) for f in fields(env, data)},
-      obs=state.obs,
-      info=dict(state.info),
-      metrics=dict(state.metrics),
+    data={f: getattr(data, f) for f in fields(env, data)},
+    obs=state.obs,
+    info=dict(state.info),
+    metrics=dict(state.metrics),
   )
 
 
@@ -82,12 +83,14 @@ def restore(env, template, snap: Snapshot, batch_dims: int = 0):
   `batch_dims` is the number of leading batch axes of `template` and `snap` (0 or 1, or more).
   Reward and done of the restored state are zero: it is a start, not a transition.
   """
+
   def one(tmpl, s):
     data = tmpl.pipeline_state.replace(**s.data)
     data = _forward_one(env, data)
     zero = tmpl.reward * 0
-    return tmpl.replace(pipeline_state=data, obs=s.obs, info=dict(s.info), metrics=dict(s.metrics),
-                        reward=zero, done=zero)
+    return tmpl.replace(
+      pipeline_state=data, obs=s.obs, info=dict(s.info), metrics=dict(s.metrics), reward=zero, done=zero
+    )
 
   fn = one
   for _ in range(batch_dims):

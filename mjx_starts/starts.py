@@ -1,4 +1,5 @@
 """Start sources from a config: the buffer namespace and the `Restarter`, shared by PPO and DDPG."""
+
 from __future__ import annotations
 
 import jax
@@ -14,11 +15,18 @@ def make(cfg: Starts, env, num_envs: int):
   if cfg.buffer == "flat":
     buffer = buffers.flat(cfg.capacity, prioritized=cfg.prioritized, alpha=cfg.alpha, eps=cfg.eps)
   elif cfg.buffer == "episodic":
-    buffer = buffers.episodic(cfg.num_main, cfg.num_sub, int(env.episode_length), eps=cfg.episodic_eps,
-                              admission=cfg.admission)
-  rcfg = restarts.Config(buffer=cfg.buffer, mode=cfg.mode, horizon=cfg.horizon,
-                         start_after=cfg.start_after, min_fill=cfg.min_fill, pool_size=cfg.pool_size,
-                         refresh=cfg.refresh)
+    buffer = buffers.episodic(
+      cfg.num_main, cfg.num_sub, int(env.episode_length), eps=cfg.episodic_eps, admission=cfg.admission
+    )
+  rcfg = restarts.Config(
+    buffer=cfg.buffer,
+    mode=cfg.mode,
+    horizon=cfg.horizon,
+    start_after=cfg.start_after,
+    min_fill=cfg.min_fill,
+    pool_size=cfg.pool_size,
+    refresh=cfg.refresh,
+  )
   return restarts.Restarter(env, rcfg, num_envs, buffer), buffer
 
 
@@ -37,9 +45,11 @@ def feed_flat(cfg: Starts, buffer, buf_state, transitions, td_errors):
   """
   if cfg.buffer != "flat":
     return buf_state
+
   def keep(x):
     x = x[:: cfg.store_every]
     return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])  # explicit: leaves may have empty axes
+
   items = {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])}
   return buffer.add(buf_state, items, keep(td_errors) if cfg.prioritized else None)
 
@@ -77,6 +87,7 @@ def buffer_metrics(cfg: Starts, buffer, buf_state) -> dict:
   out = {"buffer_fill": buffer.size(buf_state).astype(jnp.float32)}
   if cfg.buffer == "flat" and cfg.prioritized:
     from mjx_starts import sum_tree
+
     size = jnp.maximum(buffer.size(buf_state), 1)
     out["priority_mean"] = sum_tree.total(buf_state.tree) / size
     out["priority_max"] = buf_state.max_priority

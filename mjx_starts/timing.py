@@ -10,6 +10,7 @@
 Use them to check the speed of your own env inside `lax.scan` (an env can step far slower there than
 from a Python loop).
 """
+
 from __future__ import annotations
 
 import statistics

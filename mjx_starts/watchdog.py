@@ -10,6 +10,7 @@ checkpoints already written stay as they are (each is complete before the next c
 chunk; without one, the first chunk (which also compiles) may take `FLOOR_S`, and later chunks
 max(`FLOOR_S`, `FACTOR` x the first chunk's time).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -35,14 +36,14 @@ def limit(first_chunk_s: Optional[float], configured: Optional[float]) -> float:
 def _devices() -> str:
   try:
     import jax
+
     return ", ".join(f"{d.platform}:{d.device_kind}" for d in jax.devices())
   except Exception as e:  # noqa: BLE001 - a report must not fail while reporting
     return f"unknown ({type(e).__name__})"
 
 
 @contextlib.contextmanager
-def guard(limit_s: float, what: str, details: Callable[[], str] = lambda: "",
-          exit: Callable[[int], None] = os._exit):
+def guard(limit_s: float, what: str, details: Callable[[], str] = lambda: "", exit: Callable[[int], None] = os._exit):
   """Run the body; if it is still running after `limit_s` s, report and end the process.
 
   `details()` adds lines to the report (e.g. the last checkpoint); `exit` is `os._exit` (tests may
@@ -54,15 +55,17 @@ def guard(limit_s: float, what: str, details: Callable[[], str] = lambda: "",
     if finished.wait(limit_s):
       return
     lines = [
-        f"watchdog: {what} has not returned after {limit_s:.0f} s; stopping the run.",
-        f"  XLA_FLAGS: {os.environ.get('XLA_FLAGS', '(unset)')}",
-        f"  devices: {_devices()}",
+      f"watchdog: {what} has not returned after {limit_s:.0f} s; stopping the run.",
+      f"  XLA_FLAGS: {os.environ.get('XLA_FLAGS', '(unset)')}",
+      f"  devices: {_devices()}",
     ]
     extra = details()
     if extra:
       lines.append(f"  {extra}")
-    lines.append("  A compiled program at 0 % CPU is a deadlock inside XLA (see mjx_starts/runtime.py); "
-                 "a slow one needs a larger `chunk_timeout`.")
+    lines.append(
+      "  A compiled program at 0 % CPU is a deadlock inside XLA (see mjx_starts/runtime.py); "
+      "a slow one needs a larger `chunk_timeout`."
+    )
     sys.stderr.write("\n".join(lines) + "\n")
     sys.stderr.flush()
     exit(EXIT_CODE)

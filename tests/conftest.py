@@ -1,4 +1,5 @@
 """Test setup: the project's XLA:CPU flags (mjx_starts/runtime.py) before JAX starts; CPU only."""
+
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")

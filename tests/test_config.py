@@ -1,4 +1,5 @@
 """Config validation agrees with the code it configures: choices, ranges, names, exact slot ratios."""
+
 import dataclasses
 import glob
 
@@ -13,7 +14,9 @@ def _choices(cls, name):
 
 
 def test_offered_choices_are_the_implemented_ones():
-  assert _choices(config.Starts, "admission") == buffers.ADMISSIONS == ("beats_lowest", "beats_or_ties_lowest", "free_only")
+  assert (
+    _choices(config.Starts, "admission") == buffers.ADMISSIONS == ("beats_lowest", "beats_or_ties_lowest", "free_only")
+  )
   assert _choices(config.Starts, "buffer") == restarts.BUFFERS
   assert _choices(config.Starts, "mode") == restarts.MODES
   env = envs.make("point_mass")
@@ -23,15 +26,23 @@ def test_offered_choices_are_the_implemented_ones():
     assert isinstance(buffer, buffers.EpisodicBuffer) and restarter.cfg.buffer == "episodic"
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (("starts.admission=always_replace_lowest",),
-     "starts.admission: got 'always_replace_lowest'; allowed: beats_lowest, beats_or_ties_lowest, free_only"),
+@pytest.mark.parametrize(
+  "overrides, message",
+  [
+    (
+      ("starts.admission=always_replace_lowest",),
+      "starts.admission: got 'always_replace_lowest'; allowed: beats_lowest, beats_or_ties_lowest, free_only",
+    ),
     (("starts.eps=0",), "starts.eps: got 0.0; allowed: > 0.0"),
     (("starts.episodic_eps=0",), "starts.episodic_eps: got 0.0; allowed: > 0.0"),
     (("starts.min_fill=0",), "starts.min_fill: got 0; allowed: >= 1"),
     (("starts.buffer_horizon=10",), "starts.buffer_horizon: unknown key; allowed: "),
-    (("ppo.num_minibatches=7",), "ppo.num_minibatches: got 7; allowed: a divisor of ppo.num_envs * ppo.unroll_length = 2048"),
-])
+    (
+      ("ppo.num_minibatches=7",),
+      "ppo.num_minibatches: got 7; allowed: a divisor of ppo.num_envs * ppo.unroll_length = 2048",
+    ),
+  ],
+)
 def test_values_the_code_rejects_are_config_errors(overrides, message):
   with pytest.raises(config.ConfigError) as e:
     config.load(None, overrides)
@@ -53,16 +64,25 @@ def test_config_and_restarts_share_ranges_and_names():
   assert restart_fields <= {f.name for f in dataclasses.fields(config.Starts)}  # one name per setting
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (("ppo.num_envs=16", "starts.buffer=flat", "starts.ratio=0.1"),
-     "starts.ratio: got 0.1 with ppo.num_envs = 16, i.e. 1.6 env slots, but slots mode restarts whole slots "
-     "from the buffer (rounding would give 2/16 = 0.125); allowed: a multiple of 1/16 (nearest: 0.0625, 0.125), "
-     "ppo.num_envs a multiple of 10 for 0.1 (nearest: 10, 20), or starts.mode 'episodes'"),
-    (("ppo.num_envs=20", "starts.buffer=episodic", "ratios=[0.1, 0.2, 0.125]"),
-     "ratios: got 0.125 with ppo.num_envs = 20"),
-    (("agent=ddpg", "ddpg.num_envs=10", "starts.buffer=flat", "starts.ratio=0.25"),
-     "starts.ratio: got 0.25 with ddpg.num_envs = 10, i.e. 2.5 env slots"),
-])
+@pytest.mark.parametrize(
+  "overrides, message",
+  [
+    (
+      ("ppo.num_envs=16", "starts.buffer=flat", "starts.ratio=0.1"),
+      "starts.ratio: got 0.1 with ppo.num_envs = 16, i.e. 1.6 env slots, but slots mode restarts whole slots "
+      "from the buffer (rounding would give 2/16 = 0.125); allowed: a multiple of 1/16 (nearest: 0.0625, 0.125), "
+      "ppo.num_envs a multiple of 10 for 0.1 (nearest: 10, 20), or starts.mode 'episodes'",
+    ),
+    (
+      ("ppo.num_envs=20", "starts.buffer=episodic", "ratios=[0.1, 0.2, 0.125]"),
+      "ratios: got 0.125 with ppo.num_envs = 20",
+    ),
+    (
+      ("agent=ddpg", "ddpg.num_envs=10", "starts.buffer=flat", "starts.ratio=0.25"),
+      "starts.ratio: got 0.25 with ddpg.num_envs = 10, i.e. 2.5 env slots",
+    ),
+  ],
+)
 def test_ratio_that_slots_mode_cannot_realise_is_a_config_error(overrides, message):
   with pytest.raises(config.ConfigError) as e:
     config.load(None, overrides)

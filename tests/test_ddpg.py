@@ -1,4 +1,5 @@
 """DDPG: the critic target, Polyak averaging, parameter noise, replay sampling, learning, seed sweeps."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -7,9 +8,20 @@ import pytest
 import envs
 from mjx_starts import config, ddpg
 
-TINY = ("env=point_mass", "agent=ddpg", "total_steps=8000", "eval.every=2000", "eval.episodes=8",
-        "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=10", "ddpg.hidden=[32,32,32]",
-        "ddpg.batch_size=64", "ddpg.warmup_steps=500", "ddpg.replay_capacity=10000")
+TINY = (
+  "env=point_mass",
+  "agent=ddpg",
+  "total_steps=8000",
+  "eval.every=2000",
+  "eval.episodes=8",
+  "ddpg.num_envs=4",
+  "ddpg.steps_per_update=10",
+  "ddpg.updates_per_step=10",
+  "ddpg.hidden=[32,32,32]",
+  "ddpg.batch_size=64",
+  "ddpg.warmup_steps=500",
+  "ddpg.replay_capacity=10000",
+)
 
 
 @pytest.fixture(scope="module")
@@ -22,8 +34,10 @@ def algo():
 def nets():
   """Actor and critic params as `algo.init` makes them (without building envs and buffers)."""
   obs, act = jnp.zeros((1, 6)), jnp.zeros((1, 2))
-  return {"actor": ddpg.Actor((32, 32, 32), 2).init(jax.random.PRNGKey(0), obs),
-          "critic": ddpg.Critic((32, 32, 32)).init(jax.random.PRNGKey(1), obs, act)}
+  return {
+    "actor": ddpg.Actor((32, 32, 32), 2).init(jax.random.PRNGKey(0), obs),
+    "critic": ddpg.Critic((32, 32, 32)).init(jax.random.PRNGKey(1), obs, act),
+  }
 
 
 def _constant_critic(params, c):
@@ -76,7 +90,7 @@ def test_perturbation_leaves_layer_norm_alone(algo, nets):
 
 
 def test_noise_adaption_moves_the_scale_towards_the_desired_distance(algo, nets):
-  assert float(algo.adapt_scale(0.2, 0.5)) == pytest.approx(0.2 / 1.01)   # too far: shrink
+  assert float(algo.adapt_scale(0.2, 0.5)) == pytest.approx(0.2 / 1.01)  # too far: shrink
   assert float(algo.adapt_scale(0.2, 0.05)) == pytest.approx(0.2 * 1.01)  # too close: grow
   actor = nets["actor"]
   obs = jax.random.normal(jax.random.PRNGKey(1), (256, 6))
@@ -85,6 +99,7 @@ def test_noise_adaption_moves_the_scale_towards_the_desired_distance(algo, nets)
   def adapt_many(scale, key):
     def body(s, k):
       return algo.adapt_scale(s, algo.action_distance(actor, k, s, obs)), s
+
     return jax.lax.scan(body, scale, jax.random.split(key, 400))
 
   for start in (2.0, 1e-3):
@@ -96,8 +111,13 @@ def test_noise_adaption_moves_the_scale_towards_the_desired_distance(algo, nets)
 
 
 def test_replay_sampling_never_returns_unwritten_slots(algo):
-  item = {"obs": jnp.zeros(6), "action": jnp.zeros(2), "reward": jnp.zeros(()), "next_obs": jnp.zeros(6),
-          "terminated": jnp.zeros(())}
+  item = {
+    "obs": jnp.zeros(6),
+    "action": jnp.zeros(2),
+    "reward": jnp.zeros(()),
+    "next_obs": jnp.zeros(6),
+    "terminated": jnp.zeros(()),
+  }
   rb = algo.replay
   add, sample = jax.jit(rb.add), jax.jit(rb.sample, static_argnums=2)
   for n_added, size in ((5, 5), (9_000, 1_000), (12_000, 1_000)):  # partly filled, nearly full, wrapped
@@ -113,10 +133,21 @@ def test_replay_sampling_never_returns_unwritten_slots(algo):
 
 
 # --- whole runs -------------------------------------------------------------------------------------
-LEARN = ("total_steps=16000", "eval.every=4000", "eval.episodes=16", "ddpg.updates_per_step=20",
-         "ddpg.replay_capacity=20000")
-SHORT = ("total_steps=400", "eval.every=200", "eval.episodes=2", "ddpg.warmup_steps=0", "ddpg.batch_size=32",
-         "ddpg.adapt_every=5")
+LEARN = (
+  "total_steps=16000",
+  "eval.every=4000",
+  "eval.episodes=16",
+  "ddpg.updates_per_step=20",
+  "ddpg.replay_capacity=20000",
+)
+SHORT = (
+  "total_steps=400",
+  "eval.every=200",
+  "eval.episodes=2",
+  "ddpg.warmup_steps=0",
+  "ddpg.batch_size=32",
+  "ddpg.adapt_every=5",
+)
 
 
 def _algo(extra):
@@ -161,12 +192,29 @@ def test_vmapped_seeds_equal_single_runs():
 def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
   """2 chunks, stop, resume 2 chunks == 4 chunks straight: replay, noise scale, start buffer, RNG."""
   import json
+
   from mjx_starts import runner
-  base = ("env=point_mass", "agent=ddpg", "total_steps=800", "eval.every=200", "eval.episodes=2",
-          "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=2", "ddpg.hidden=[8,8,8]",
-          "ddpg.batch_size=16", "ddpg.warmup_steps=40", "ddpg.replay_capacity=512", "ddpg.adapt_every=2",
-          "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=4", "starts.capacity=64",
-          "starts.prioritized=true")
+
+  base = (
+    "env=point_mass",
+    "agent=ddpg",
+    "total_steps=800",
+    "eval.every=200",
+    "eval.episodes=2",
+    "ddpg.num_envs=4",
+    "ddpg.steps_per_update=10",
+    "ddpg.updates_per_step=2",
+    "ddpg.hidden=[8,8,8]",
+    "ddpg.batch_size=16",
+    "ddpg.warmup_steps=40",
+    "ddpg.replay_capacity=512",
+    "ddpg.adapt_every=2",
+    "starts.buffer=flat",
+    "starts.ratio=0.25",
+    "starts.horizon=4",
+    "starts.capacity=64",
+    "starts.prioritized=true",
+  )
   resumed = config.load(None, base + ("name=resumed",))
   runner.run(resumed, str(tmp_path), max_chunks=2, progress=False)
   runner.run(resumed, str(tmp_path), resume=True, max_chunks=2, progress=False)

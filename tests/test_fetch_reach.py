@@ -1,4 +1,5 @@
 """FetchReach: unsolved starts, the −1/0 distance rule, no terminations, exact snapshots, jit/vmap."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -25,6 +26,7 @@ def fns(env):
     def body(s, a):
       s = jax.vmap(env.step)(s, a)
       return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
+
     return jax.lax.scan(body, state, actions)
 
   return reset, step, rollout
@@ -70,12 +72,14 @@ def test_goal_fallback_is_not_solved():
 def test_reward_is_distance_rule_and_never_done(env, fns):
   reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(4), N))
+
   # Move greedily toward the goal so that both reward values occur.
   def greedy(s, _):
     a = jnp.clip((s.info["goal"] - s.obs[:, :3]) / env.action_scale, -1, 1)
     a = jnp.concatenate([a, jnp.ones((N, 1))], axis=-1)
     s = jax.vmap(env.step)(s, a)
     return s, (s.obs[:, :3], s.info["goal"], s.reward, s.done, s.metrics["success"])
+
   _, (grip, goal, reward, done, success) = jax.jit(lambda s: jax.lax.scan(greedy, s, None, length=20))(s)
   dist = np.linalg.norm(np.asarray(grip - goal), axis=-1)
   expected = np.where(dist > 0.05, -1.0, 0.0)

@@ -1,5 +1,6 @@
 """FetchReachJoints: unsolved starts, reachable goals, the −1/0 distance rule, no terminations, exact
 snapshots, jit/vmap."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -27,6 +28,7 @@ def fns(env):
       s = jax.vmap(env.step)(s, a)
       d = s.pipeline_state
       return s, (d.qpos, d.qvel, s.obs, s.reward, s.done, s.metrics["success"], s.metrics["distance"])
+
     return jax.lax.scan(body, state, actions)
 
   return reset, rollout
@@ -97,6 +99,7 @@ def test_goals_are_reached_by_moving_the_joints_to_their_configuration(env, fns)
       a = jnp.clip((q_goal - s.pipeline_state.qpos) / env.action_scale, -1.0, 1.0)
       s = jax.vmap(env.step)(s, a)
       return s, (s.obs[:, 8:11], s.info["goal"], s.reward, s.done, s.metrics["success"], s.metrics["distance"])
+
     return jax.lax.scan(body, s, None, length=env.episode_length)[1]
 
   grip, goal, reward, done, success, distance = map(np.asarray, run(reset(keys)))

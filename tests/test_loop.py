@@ -7,6 +7,7 @@ evaluation return and training steps; the digest covers every metric and every l
 training state (dtypes and shapes included). A change here is a change of behaviour; on another
 CPU or jaxlib, XLA may round differently: rerun this file with `PIN_PRINT=1` to see the new values.
 """
+
 import hashlib
 import os
 
@@ -17,23 +18,66 @@ import pytest
 import envs
 from mjx_starts import config, ddpg, loop, ppo
 
-PINNED_HERE = pytest.mark.skipif(jax.default_backend() != "cpu" or jax.__version__ != "0.10.2",
-                                 reason="values pinned on XLA:CPU of jax 0.10.2")
+PINNED_HERE = pytest.mark.skipif(
+  jax.default_backend() != "cpu" or jax.__version__ != "0.10.2", reason="values pinned on XLA:CPU of jax 0.10.2"
+)
 
-PPO_FLAT = ("env=point_mass", "total_steps=1024", "eval.every=512", "eval.episodes=2", "ppo.num_envs=4",
-            "ppo.unroll_length=32", "ppo.num_minibatches=2", "ppo.update_epochs=2", "ppo.hidden=[8,8]",
-            "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=5", "starts.prioritized=true",
-            "starts.capacity=64", "starts.min_fill=8")
-PPO_PARITY = ("env=point_mass", "total_steps=512", "eval.every=256", "eval.episodes=2", "ppo.num_envs=4",
-              "ppo.unroll_length=16", "ppo.num_minibatches=2", "ppo.update_epochs=2", "ppo.policy_hidden=[8,8]",
-              "ppo.value_hidden=[8]", "ppo.activation=swish", "ppo.distribution=tanh_normal",
-              "ppo.obs_stats_update=before", "ppo.gae_segment=4", "ppo.truncation=mask",
-              "ppo.advantage=td_lambda", "ppo.recompute_advantages=true")
-DDPG_EPISODIC = ("env=point_mass", "agent=ddpg", "total_steps=800", "eval.every=400", "eval.episodes=2",
-                 "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=2", "ddpg.hidden=[8,8,8]",
-                 "ddpg.batch_size=16", "ddpg.warmup_steps=40", "ddpg.replay_capacity=512", "ddpg.adapt_every=2",
-                 "starts.buffer=episodic", "starts.ratio=0.25", "starts.num_main=4", "starts.num_sub=2",
-                 "starts.min_fill=1")
+PPO_FLAT = (
+  "env=point_mass",
+  "total_steps=1024",
+  "eval.every=512",
+  "eval.episodes=2",
+  "ppo.num_envs=4",
+  "ppo.unroll_length=32",
+  "ppo.num_minibatches=2",
+  "ppo.update_epochs=2",
+  "ppo.hidden=[8,8]",
+  "starts.buffer=flat",
+  "starts.ratio=0.25",
+  "starts.horizon=5",
+  "starts.prioritized=true",
+  "starts.capacity=64",
+  "starts.min_fill=8",
+)
+PPO_PARITY = (
+  "env=point_mass",
+  "total_steps=512",
+  "eval.every=256",
+  "eval.episodes=2",
+  "ppo.num_envs=4",
+  "ppo.unroll_length=16",
+  "ppo.num_minibatches=2",
+  "ppo.update_epochs=2",
+  "ppo.policy_hidden=[8,8]",
+  "ppo.value_hidden=[8]",
+  "ppo.activation=swish",
+  "ppo.distribution=tanh_normal",
+  "ppo.obs_stats_update=before",
+  "ppo.gae_segment=4",
+  "ppo.truncation=mask",
+  "ppo.advantage=td_lambda",
+  "ppo.recompute_advantages=true",
+)
+DDPG_EPISODIC = (
+  "env=point_mass",
+  "agent=ddpg",
+  "total_steps=800",
+  "eval.every=400",
+  "eval.episodes=2",
+  "ddpg.num_envs=4",
+  "ddpg.steps_per_update=10",
+  "ddpg.updates_per_step=2",
+  "ddpg.hidden=[8,8,8]",
+  "ddpg.batch_size=16",
+  "ddpg.warmup_steps=40",
+  "ddpg.replay_capacity=512",
+  "ddpg.adapt_every=2",
+  "starts.buffer=episodic",
+  "starts.ratio=0.25",
+  "starts.num_main=4",
+  "starts.num_sub=2",
+  "starts.min_fill=1",
+)
 
 
 def _digest(tree) -> str:
@@ -49,8 +93,12 @@ def _run(agent, overrides):
   cfg = config.load(None, overrides)
   algo = agent.make(cfg, envs.make(cfg.env))
   ts, metrics = jax.jit(algo.train)(jax.random.PRNGKey(3))
-  got = {"eval_return": np.asarray(metrics["eval_return"]).tolist(), "steps": np.asarray(metrics["steps"]).tolist(),
-         "metrics": _digest(metrics), "state": _digest(ts)}
+  got = {
+    "eval_return": np.asarray(metrics["eval_return"]).tolist(),
+    "steps": np.asarray(metrics["steps"]).tolist(),
+    "metrics": _digest(metrics),
+    "state": _digest(ts),
+  }
   if os.environ.get("PIN_PRINT"):
     print(repr(got))
   return got
@@ -64,19 +112,41 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
 
 
 @PINNED_HERE
-@pytest.mark.parametrize("agent, overrides, expect", [
-    (ppo, PPO_FLAT, {
-        "eval_return": [-21.938209533691406, -24.91103744506836], "steps": [512, 1024],
+@pytest.mark.parametrize(
+  "agent, overrides, expect",
+  [
+    (
+      ppo,
+      PPO_FLAT,
+      {
+        "eval_return": [-21.938209533691406, -24.91103744506836],
+        "steps": [512, 1024],
         "metrics": "44841f0dda4b23f65021ad73eaeb108d8eaa82ff0debdb21e8a30850725d28d9",
-        "state": "e244ea04ffb1aa34f871dded6a80009f3619a4c604dcde85633de5b8bb8ee89a"}),
-    (ppo, PPO_PARITY, {
-        "eval_return": [-21.918859481811523, -24.477201461791992], "steps": [256, 512],
+        "state": "e244ea04ffb1aa34f871dded6a80009f3619a4c604dcde85633de5b8bb8ee89a",
+      },
+    ),
+    (
+      ppo,
+      PPO_PARITY,
+      {
+        "eval_return": [-21.918859481811523, -24.477201461791992],
+        "steps": [256, 512],
         "metrics": "86b7abb561ded41cc1bb743d26ca1d69369ce261ff571aa6405edc2e57edd389",
-        "state": "17ff42bc25e2dc1e8516fd85a38962090716437b86629a5a506d03bd6ab57403"}),
-    (ddpg, DDPG_EPISODIC, {
-        "eval_return": [-27.156951904296875, -42.628623962402344], "steps": [400, 800],
+        "state": "17ff42bc25e2dc1e8516fd85a38962090716437b86629a5a506d03bd6ab57403",
+      },
+    ),
+    (
+      ddpg,
+      DDPG_EPISODIC,
+      {
+        "eval_return": [-27.156951904296875, -42.628623962402344],
+        "steps": [400, 800],
         "metrics": "3db76a4ee30d09bf3e66e32927314150547b4c089c5555089de8af838a2877a5",
-        "state": "d0a6134f4ed412565593efacdfe316ae7aa40be6bf144ad9b258a003702f385b"}),
-], ids=["ppo_flat", "ppo_parity", "ddpg_episodic"])
+        "state": "d0a6134f4ed412565593efacdfe316ae7aa40be6bf144ad9b258a003702f385b",
+      },
+    ),
+  ],
+  ids=["ppo_flat", "ppo_parity", "ddpg_episodic"],
+)
 def test_short_run_gives_exactly_the_pinned_metrics_and_state(agent, overrides, expect):
   assert _run(agent, overrides) == expect

@@ -1,7 +1,7 @@
 """Network initialisation: our LAPACK-free orthogonal initialiser equals flax's QR-based one."""
+
 import flax.linen as nn
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -23,5 +23,9 @@ def test_orthogonal_has_no_lapack_call_under_vmap():
   f = jax.vmap(lambda k: orthogonal()(k, (64, 64)))
   hlo = jax.jit(f).lower(jax.random.split(jax.random.PRNGKey(0), 2)).as_text()
   assert "lapack" not in hlo and "custom_call" not in hlo
-  assert "lapack_sgeqrf" in jax.jit(jax.vmap(lambda k: nn.initializers.orthogonal()(k, (64, 64)))).lower(
-      jax.random.split(jax.random.PRNGKey(0), 2)).as_text()
+  assert (
+    "lapack_sgeqrf"
+    in jax.jit(jax.vmap(lambda k: nn.initializers.orthogonal()(k, (64, 64))))
+    .lower(jax.random.split(jax.random.PRNGKey(0), 2))
+    .as_text()
+  )

@@ -1,5 +1,6 @@
 """PPO: partial-episode bootstrapping, seed sweeps as one program, exact resume, config errors, learning,
 the tanh-normal distribution and the Brax-parity options."""
+
 import json
 
 import jax
@@ -10,11 +11,24 @@ import pytest
 import envs
 from mjx_starts import checkpoint, config, distributions, ppo, runner
 
-TINY = ("env=point_mass", "total_steps=8192", "eval.every=2048", "eval.episodes=4",
-        "ppo.num_envs=8", "ppo.unroll_length=32", "ppo.num_minibatches=4", "ppo.update_epochs=2",
-        "ppo.learning_rate=0.003", "ppo.hidden=[16,16]",
-        "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=5", "starts.prioritized=true",
-        "starts.capacity=256", "starts.min_fill=16")
+TINY = (
+  "env=point_mass",
+  "total_steps=8192",
+  "eval.every=2048",
+  "eval.episodes=4",
+  "ppo.num_envs=8",
+  "ppo.unroll_length=32",
+  "ppo.num_minibatches=4",
+  "ppo.update_epochs=2",
+  "ppo.learning_rate=0.003",
+  "ppo.hidden=[16,16]",
+  "starts.buffer=flat",
+  "starts.ratio=0.25",
+  "starts.horizon=5",
+  "starts.prioritized=true",
+  "starts.capacity=256",
+  "starts.min_fill=16",
+)
 
 
 def test_gae_bootstraps_truncations_and_cuts_terminations():
@@ -93,7 +107,9 @@ def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
   assert all(0 < r["priority_refreshes"] <= 64 for r in rows if r["chunk"] > 1)
 
 
-@pytest.mark.parametrize("override, message", [
+@pytest.mark.parametrize(
+  "override, message",
+  [
     ("ppo.learning_rate=-1", "ppo.learning_rate: got -1.0; allowed: >= 0.0"),
     ("starts.buffer=fifo", "starts.buffer: got 'fifo'; allowed: none, flat, episodic"),
     ("ppo.num_env=3", "ppo.num_env: unknown key; allowed: "),
@@ -106,7 +122,8 @@ def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
     ("ppo.gae_segment=7", "ppo.gae_segment: got 7; allowed: a divisor of ppo.unroll_length (128)"),
     ("ppo.value_hidden=[64,0]", "ppo.value_hidden: got [64, 0]; allowed: a list of positive integers"),
     ("ppo.max_grad_norm=-1", "ppo.max_grad_norm: got -1.0; allowed: >= 0.0"),
-])
+  ],
+)
 def test_bad_config_values_name_the_key_and_allowed_values(override, message):
   with pytest.raises(config.ConfigError) as e:
     config.load(None, (override,))
@@ -115,6 +132,7 @@ def test_bad_config_values_name_the_key_and_allowed_values(override, message):
 
 def test_shipped_configs_load_and_validate():
   import glob
+
   paths = sorted(glob.glob("configs/**/*.yaml", recursive=True))
   assert paths
   for path in paths:
@@ -124,6 +142,7 @@ def test_shipped_configs_load_and_validate():
 def test_tanh_normal_log_prob_is_the_change_of_variables_density():
   """exp(log_prob) of a = tanh(raw) against P(a in [a - h, a + h]) / 2h from the normal's CDF."""
   from scipy.stats import norm
+
   loc, scale = np.array([0.3, -1.2, 0.0]), np.array([0.5, 1.5, 0.05])
   raw = np.array([0.1, -2.0, 0.02])
   a, h = np.tanh(raw), 1e-4
@@ -145,12 +164,16 @@ def test_tanh_normal_entropy_estimate_is_finite_bounded_and_unbiased(scale):
   truth = -distributions.tanh_normal.log_prob(loc, sc, distributions.tanh_normal.sample(loc, sc, k2)).mean()
   np.testing.assert_allclose(float(est.mean()), float(truth), atol=0.1 + 0.05 * abs(float(truth)))
   # The clipped Gaussian's entropy ignores the clipping: it grows with log(scale) without bound.
-  np.testing.assert_allclose(float(distributions.gaussian.entropy(loc, sc, k1).mean()),
-                             2 * (np.log(scale) + 0.5 * np.log(2 * np.pi * np.e)), rtol=1e-5)
+  np.testing.assert_allclose(
+    float(distributions.gaussian.entropy(loc, sc, k1).mean()),
+    2 * (np.log(scale) + 0.5 * np.log(2 * np.pi * np.e)),
+    rtol=1e-5,
+  )
 
 
 def test_masked_td_lambda_advantages_match_brax_compute_gae():
   from brax.training.agents.ppo import losses as brax_losses
+
   L, N, g, lam = 12, 5, 0.95, 0.9
   ks = jax.random.split(jax.random.PRNGKey(3), 5)
   r, v = jax.random.normal(ks[0], (L, N)), jax.random.normal(ks[1], (L, N))
@@ -170,13 +193,31 @@ def test_masked_td_lambda_advantages_match_brax_compute_gae():
 def test_brax_parity_options_train_one_chunk():
   """The fast preset's path (tanh-normal, GAE segments recomputed per minibatch across truncations, stats
   before the update) runs a chunk with finite metrics; point_mass's 50-step episodes truncate in it."""
-  cfg = config.load(None, (
-      "env=point_mass", "total_steps=256", "eval.every=256", "eval.episodes=2", "ppo.num_envs=4",
-      "ppo.unroll_length=16", "ppo.num_minibatches=2", "ppo.update_epochs=2", "ppo.policy_hidden=[8,8]",
-      "ppo.value_hidden=[16]", "ppo.activation=swish", "ppo.kernel_init=lecun_uniform",
-      "ppo.distribution=tanh_normal", "ppo.max_grad_norm=null", "ppo.adam_eps=1e-8",
-      "ppo.obs_stats_update=before", "ppo.gae_segment=4", "ppo.truncation=bootstrap", "ppo.advantage=td_lambda",
-      "ppo.recompute_advantages=true"))
+  cfg = config.load(
+    None,
+    (
+      "env=point_mass",
+      "total_steps=256",
+      "eval.every=256",
+      "eval.episodes=2",
+      "ppo.num_envs=4",
+      "ppo.unroll_length=16",
+      "ppo.num_minibatches=2",
+      "ppo.update_epochs=2",
+      "ppo.policy_hidden=[8,8]",
+      "ppo.value_hidden=[16]",
+      "ppo.activation=swish",
+      "ppo.kernel_init=lecun_uniform",
+      "ppo.distribution=tanh_normal",
+      "ppo.max_grad_norm=null",
+      "ppo.adam_eps=1e-8",
+      "ppo.obs_stats_update=before",
+      "ppo.gae_segment=4",
+      "ppo.truncation=bootstrap",
+      "ppo.advantage=td_lambda",
+      "ppo.recompute_advantages=true",
+    ),
+  )
   algo = ppo.make(cfg, envs.make(cfg.env))
   ts, m = jax.jit(algo.chunk)(algo.init(jax.random.PRNGKey(0)))
   assert int(m["steps"]) == 256

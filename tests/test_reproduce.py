@@ -1,4 +1,5 @@
 """The paper-reproduction machinery at tiny scale: configs, the seed filter, the table and the figure."""
+
 import glob
 import json
 import os
@@ -33,12 +34,23 @@ def test_every_paper_config_loads():
 def test_paper_settings():
   ppo = config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_episodic.yaml"))
   assert (ppo.num_seeds, ppo.ratios, ppo.ppo.learning_rate, ppo.eval.episodes) == (10, (0.1, 0.2, 0.4, 0.6), 1e-4, 1)
-  assert (ppo.starts.buffer, ppo.starts.num_main, ppo.starts.num_sub, ppo.starts.start_after) == ("episodic", 100, 10, 10_000)
+  assert (ppo.starts.buffer, ppo.starts.num_main, ppo.starts.num_sub, ppo.starts.start_after) == (
+    "episodic",
+    100,
+    10,
+    10_000,
+  )
   assert (ppo.total_steps, ppo.eval.every) == (300_000, 2000)  # one evaluation per 2,000-step rollout
   for r in ppo.ratios:  # the slot ratios are exact
     assert (r * ppo.ppo.num_envs) == round(r * ppo.ppo.num_envs)
   ddpg = config.load(os.path.join(PAPER, "fig2_fetch_reach_ddpg_episodic.yaml"))
-  assert (ddpg.agent, ddpg.num_seeds, ddpg.eval.every, ddpg.eval.episodes, ddpg.ratios) == ("ddpg", 5, 2000, 1, ppo.ratios)
+  assert (ddpg.agent, ddpg.num_seeds, ddpg.eval.every, ddpg.eval.episodes, ddpg.ratios) == (
+    "ddpg",
+    5,
+    2000,
+    1,
+    ppo.ratios,
+  )
   assert config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_baseline.yaml")).starts.buffer == "none"
   thr = config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml"))
   assert (thr.env, thr.total_steps, thr.ppo.learning_rate, thr.ppo.entropy_coef) == ("thrower", 2_500_000, 1e-3, 0.02)
@@ -49,13 +61,16 @@ def test_paper_settings():
 
 def test_seed_filter_keeps_runs_with_an_early_training_hit(tmp_path):
   out = str(tmp_path)
-  hits = {(0.0, 0): [0, 0.1, 0, 0, 0, 0],      # hit in the chunk ending exactly at 50,000: kept
-          (0.0, 1): [0, 0, 0.5, 0.5, 0, 0],    # first hit at 75,000: dropped
-          (0.0, 2): [0.2, 0, 0, 0, 0, 0],      # kept
-          (0.4, 2): [0, 0, 0, 0, 0, 0]}        # the same seed at another ratio never hits: dropped
+  hits = {
+    (0.0, 0): [0, 0.1, 0, 0, 0, 0],  # hit in the chunk ending exactly at 50,000: kept
+    (0.0, 1): [0, 0, 0.5, 0.5, 0, 0],  # first hit at 75,000: dropped
+    (0.0, 2): [0.2, 0, 0, 0, 0, 0],  # kept
+    (0.4, 2): [0, 0, 0, 0, 0, 0],
+  }  # the same seed at another ratio never hits: dropped
   series = {k: [0.0] * 6 for k in hits}
-  _write(out, "x", series, key="eval_any_success", extra={k: {"train_success": v} for k, v in hits.items()},
-         step=25_000)
+  _write(
+    out, "x", series, key="eval_any_success", extra={k: {"train_success": v} for k, v in hits.items()}, step=25_000
+  )
   rows = reproduce.plots.load(os.path.join(out, "x", "metrics.jsonl"))
   assert reproduce.hit_runs(rows, 50_000) == {(0.0, 0), (0.0, 2)}
   assert {(r["ratio"], r["seed"]) for r in reproduce.keep_runs(rows, 50_000)} == {(0.0, 0), (0.0, 2)}
@@ -66,9 +81,17 @@ def test_seed_filter_keeps_runs_with_an_early_training_hit(tmp_path):
 def test_fig2_table_and_png_from_hand_made_metrics(tmp_path):
   out = str(tmp_path)
   _write(out, "fig2_fetch_reach_ppo_baseline", {(0.0, 0): [0, 0, 1, 0, 1, 1], (0.0, 1): [0, 1, 1, 1, 1, 1]})
-  _write(out, "fig2_fetch_reach_ppo_episodic", {(0.1, 0): [0, 0, 0, 0, 0, 0], (0.1, 1): [0, 0, 0, 0, 0, 1],
-                                                 (0.6, 0): [1, 1, 1, 1, 1, 1], (0.6, 1): [0, 1, 1, 1, 1, 1],
-                                                 (0.6, 2): [0, 0, 0, 1, 1, 0]})
+  _write(
+    out,
+    "fig2_fetch_reach_ppo_episodic",
+    {
+      (0.1, 0): [0, 0, 0, 0, 0, 0],
+      (0.1, 1): [0, 0, 0, 0, 0, 1],
+      (0.6, 0): [1, 1, 1, 1, 1, 1],
+      (0.6, 1): [0, 1, 1, 1, 1, 1],
+      (0.6, 2): [0, 0, 0, 1, 1, 0],
+    },
+  )
   with open(os.path.join(out, "fig2_fetch_reach_ppo_baseline", "reproduce.json"), "w") as f:
     json.dump({"wall_s": 12.3, "device": "cpu"}, f)
   reproduce.main(["fig2", "--plot-only", "--out", out])
@@ -76,8 +99,16 @@ def test_fig2_table_and_png_from_hand_made_metrics(tmp_path):
   _, _, table = reproduce.draw(reproduce.FIGURES["fig2"], out)
   by = {t["arm"]: t for t in table}
   assert list(by) == ["PPO baseline", "PPO episodic 10%", "PPO episodic 60%"]
-  assert (by["PPO baseline"]["final"], by["PPO baseline"]["steps_to_target"], by["PPO baseline"]["full_share"]) == (1.0, 30_000, 0.5)
-  assert (by["PPO episodic 10%"]["final"], by["PPO episodic 10%"]["final_se"], by["PPO episodic 10%"]["steps_to_target"]) == (0.5, 0.5, None)
+  assert (by["PPO baseline"]["final"], by["PPO baseline"]["steps_to_target"], by["PPO baseline"]["full_share"]) == (
+    1.0,
+    30_000,
+    0.5,
+  )
+  assert (
+    by["PPO episodic 10%"]["final"],
+    by["PPO episodic 10%"]["final_se"],
+    by["PPO episodic 10%"]["steps_to_target"],
+  ) == (0.5, 0.5, None)
   assert by["PPO episodic 60%"]["steps_to_target"] == 40_000
   assert by["PPO episodic 60%"]["final"] == pytest.approx(2 / 3)
   assert by["PPO episodic 60%"]["final_se"] == pytest.approx(1 / 3)
@@ -113,28 +144,74 @@ def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   out = str(tmp_path)
   evals = {(0.0, 0): [0, 0, 1, 1, 1, 1], (0.0, 1): [0, 0, 0, 0, 0, 0], (0.0, 2): [0, 1, 1, 1, 1, 1]}
   hits = {(0.0, 0): [0, 0.1, 0, 0, 0, 0], (0.0, 1): [0, 0, 0.5, 0, 0, 0], (0.0, 2): [0.2, 0, 0, 0, 0, 0]}
-  _write(out, "fig3_thrower_ppo_baseline", evals, key="eval_any_success",
-         extra={k: {"train_success": v} for k, v in hits.items()}, step=25_000)
-  _write(out, "fig3_thrower_ppo_episodic", {(0.4, s): [0, 1, 1, 1, 1, 1] for s in range(4)}, key="eval_any_success",
-         extra={(0.4, s): {"train_success": [0.0, 0.0, 0, 0, 0, 0] if s == 3 else [0.5] * 6} for s in range(4)},
-         step=25_000)
+  _write(
+    out,
+    "fig3_thrower_ppo_baseline",
+    evals,
+    key="eval_any_success",
+    extra={k: {"train_success": v} for k, v in hits.items()},
+    step=25_000,
+  )
+  _write(
+    out,
+    "fig3_thrower_ppo_episodic",
+    {(0.4, s): [0, 1, 1, 1, 1, 1] for s in range(4)},
+    key="eval_any_success",
+    extra={(0.4, s): {"train_success": [0.0, 0.0, 0, 0, 0, 0] if s == 3 else [0.5] * 6} for s in range(4)},
+    step=25_000,
+  )
   png, md, table = reproduce.draw(reproduce.FIGURES["fig3"], out)
   assert os.path.exists(png)
   base, epi = table
-  assert (base["seeds"], base["seeds_run"], base["final"], base["steps_to_target"], base["full_seeds"]) == (2, 3, 1.0, 75_000, 1)
-  assert (epi["seeds"], epi["seeds_run"], epi["final"], epi["steps_to_target"], epi["full_share"]) == (3, 4, 1.0, 50_000, 1.0)
+  assert (base["seeds"], base["seeds_run"], base["final"], base["steps_to_target"], base["full_seeds"]) == (
+    2,
+    3,
+    1.0,
+    75_000,
+    1,
+  )
+  assert (epi["seeds"], epi["seeds_run"], epi["final"], epi["steps_to_target"], epi["full_share"]) == (
+    3,
+    4,
+    1.0,
+    50_000,
+    1.0,
+  )
   text = open(md).read()
-  assert "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 0.750 ± 0.083 | 75,000 | 50% (1/2) | 50,000 ± 0 |" in text
-  assert "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 0.833 ± 0.000 | 50,000 | 100% (3/3) | 50,000 ± 0 |" in text
+  assert (
+    "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 0.750 ± 0.083 | 75,000 | 50% (1/2) | 50,000 ± 0 |" in text
+  )
+  assert (
+    "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 0.833 ± 0.000 | 50,000 | 100% (3/3) | 50,000 ± 0 |"
+    in text
+  )
 
 
 @pytest.mark.slow
 def test_run_path_tiny_end_to_end(tmp_path):
   """Both Thrower arms through runner.run at toy size, then a resumed call that has nothing left to do."""
   out = str(tmp_path)
-  tiny = ["--set", "num_seeds=2", "--set", "total_steps=40", "--set", "eval.every=20", "--set", "eval.episodes=1",
-          "--set", "ppo.num_envs=5", "--set", "ppo.unroll_length=4", "--set", "ppo.num_minibatches=2",
-          "--set", "ppo.update_epochs=1", "--set", "starts.start_after=0", "--no-progress"]
+  tiny = [
+    "--set",
+    "num_seeds=2",
+    "--set",
+    "total_steps=40",
+    "--set",
+    "eval.every=20",
+    "--set",
+    "eval.episodes=1",
+    "--set",
+    "ppo.num_envs=5",
+    "--set",
+    "ppo.unroll_length=4",
+    "--set",
+    "ppo.num_minibatches=2",
+    "--set",
+    "ppo.update_epochs=1",
+    "--set",
+    "starts.start_after=0",
+    "--no-progress",
+  ]
   reproduce.main(["fig3", "--out", out, "--max-chunks", "1"] + tiny)
   rec = json.load(open(os.path.join(out, "fig3_thrower_ppo_episodic", "reproduce.json")))
   assert (rec["chunks"], rec["num_chunks"], rec["calls"]) == (1, 2, 1)
@@ -149,9 +226,11 @@ def test_run_path_tiny_end_to_end(tmp_path):
 
 def test_seed_filter_counts_only_hits_from_original_starts():
   # Seed 0 hit only from buffered starts (train_success > 0 but no original-start hit): dropped.
-  rows = [{"ratio": 0.4, "seed": 0, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.0},
-          {"ratio": 0.4, "seed": 1, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.25},
-          {"ratio": 0.4, "seed": 2, "steps": 60_000, "train_success": 0.3, "train_hits_original": 1.0}]
+  rows = [
+    {"ratio": 0.4, "seed": 0, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.0},
+    {"ratio": 0.4, "seed": 1, "steps": 10_000, "train_success": 0.3, "train_hits_original": 0.25},
+    {"ratio": 0.4, "seed": 2, "steps": 60_000, "train_success": 0.3, "train_hits_original": 1.0},
+  ]
   assert reproduce.hit_runs(rows, within=50_000) == {(0.4, 1)}
 
 
@@ -170,6 +249,7 @@ def test_fig3_table_shows_kept_of_run_and_marks_only_arms_short_of_42(tmp_path):
 
 def test_seeds_needed_keeps_42_with_probability_095_under_the_measured_rate():
   import scipy.stats
+
   assert reproduce.seeds_needed(16, 16) == 56  # 48 seeds keep 42 only with probability < 0.95
   for hits, measured in ((8, 8), (6, 8), (11, 16), (3, 16)):
     n = reproduce.seeds_needed(hits, measured)
@@ -183,6 +263,7 @@ def test_fig3_configs_run_the_seeds_their_measured_hit_rate_needs():
   """Each Figure 3 config's header states the hit rate measured for its arm (benchmarks/fig3_hit_rate.py);
   num_seeds is what it takes to keep the paper's 42 seeds after the filter."""
   import re
+
   for name in reproduce.arms(reproduce.FIGURES["fig3"]):
     path = os.path.join(PAPER, name + ".yaml")
     header = open(path).read()

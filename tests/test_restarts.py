@@ -1,5 +1,6 @@
 """Reset-by-scatter: ratios, horizons, truncation flags, final observations, fresh original starts,
 buffered starts that are buffered states, and start priorities written back."""
+
 import dataclasses
 
 import jax
@@ -34,10 +35,18 @@ def _run(cfg, ratios, steps=STEPS, env_name="point_mass", buffer=None, key=0, n_
       rs, tr, buf = r.step(rs, a, buf, ratio, n)
       if cfg.buffer == "flat":
         buf = buffer.add(buf, {"snap": tr["snap"], "t": tr["t"]})
-      out = dict(tr, reset_obs=rs.env.obs, obs_before=obs_before, horizon=rs.horizon, t_next=rs.t,
-                 started_from_buffer=rs.from_buffer)
-      out.pop("metrics"); out.pop("snap", None)
+      out = dict(
+        tr,
+        reset_obs=rs.env.obs,
+        obs_before=obs_before,
+        horizon=rs.horizon,
+        t_next=rs.t,
+        started_from_buffer=rs.from_buffer,
+      )
+      out.pop("metrics")
+      out.pop("snap", None)
       return (rs, buf, n + n_envs), out
+
     (_, buf, _), out = jax.lax.scan(body, (rs, buf, offset), jax.random.split(key, steps))
     if cfg.buffer == "flat":
       out["final_buffer"] = buf
@@ -105,8 +114,7 @@ def test_original_starts_are_fresh_draws(flat_slots):
 
 def test_episodes_mode_share_of_buffered_restarts_converges_to_ratio():
   ratio = 0.3
-  tr = _run(restarts.Config(buffer="flat", mode="episodes", horizon=1, min_fill=8), [ratio], steps=240,
-            n_envs=64)
+  tr = _run(restarts.Config(buffer="flat", mode="episodes", horizon=1, min_fill=8), [ratio], steps=240, n_envs=64)
   done = (tr["done"][0] > 0)[40:]
   share = tr["started_from_buffer"][0][40:][done].mean()
   n = done.sum()
@@ -116,8 +124,7 @@ def test_episodes_mode_share_of_buffered_restarts_converges_to_ratio():
 
 def test_episodic_buffer_starts_run_for_T_minus_t():
   epi = buffers.episodic(num_main=4, num_sub=2, max_len=50)
-  tr = _run(restarts.Config(buffer="episodic", min_fill=1), [0.5], steps=200, env_name="point_mass_sparse",
-            buffer=epi)
+  tr = _run(restarts.Config(buffer="episodic", min_fill=1), [0.5], steps=200, env_name="point_mass_sparse", buffer=epi)
   done = tr["done"][0] > 0
   started = tr["started_from_buffer"][0]
   # At each reset into a buffered state at step t, the new horizon is T - t; original starts get T.
@@ -154,7 +161,7 @@ def test_buffered_share_is_exactly_the_ratio_once_every_buffer_slot_restarted(fl
     started = flat_slots["started_from_buffer"][i]
     first = np.argmax(started[:, :k].all(-1))  # the step after which every buffer slot runs a buffered episode
     assert 0 < first < STEPS - 50
-    share = flat_slots["from_buffer"][i][first + 1:].mean(-1)
+    share = flat_slots["from_buffer"][i][first + 1 :].mean(-1)
     np.testing.assert_array_equal(share, np.full_like(share, ratio))
 
 
@@ -199,8 +206,18 @@ def test_first_step_td_errors_become_the_start_states_priorities():
   """Rollouts as PPO runs them: the TD error of each episode's first step from a flat-buffer state is
   written back at the buffer slot it was sampled from (last occurrence wins), except where that slot
   has been overwritten since; with refresh_priorities off nothing is written back."""
-  cfg = config.load(None, ("ppo.num_envs=8", "starts.buffer=flat", "starts.ratio=0.5", "starts.horizon=2",
-                           "starts.prioritized=true", "starts.capacity=48", "starts.min_fill=8")).starts
+  cfg = config.load(
+    None,
+    (
+      "ppo.num_envs=8",
+      "starts.buffer=flat",
+      "starts.ratio=0.5",
+      "starts.horizon=2",
+      "starts.prioritized=true",
+      "starts.capacity=48",
+      "starts.min_fill=8",
+    ),
+  ).starts
   env = envs.make("point_mass")
   r, buffer = starts.make(cfg, env, 8)
 

@@ -4,6 +4,7 @@ one-device runs (up to float reduction order).
 Runs in a subprocess with 4 host devices (`--xla_force_host_platform_device_count=4` must be set
 before JAX starts; the rest of the suite runs on one device).
 """
+
 import json
 import os
 import subprocess
@@ -23,10 +24,12 @@ SCRIPT = textwrap.dedent("""
            "ppo.unroll_length=32", "ppo.num_minibatches=2", "ppo.update_epochs=1", "ppo.hidden=[8]",
            "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=4", "starts.capacity=64")
     ddpg = ("env=point_mass", "agent=ddpg", "total_steps=400", "eval.every=200", "eval.episodes=2",
-            "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=2", "ddpg.hidden=[8,8,8]",
-            "ddpg.batch_size=16", "ddpg.warmup_steps=40", "ddpg.replay_capacity=512",
-            "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=4", "starts.capacity=64", "starts.prioritized=true")
-    cases = {"sweep": ppo + ("num_seeds=8",), "ppo_envs": ppo + ("parallel=envs",), "ddpg_envs": ddpg + ("parallel=envs",)}
+            "ddpg.num_envs=4", "ddpg.steps_per_update=10", "ddpg.updates_per_step=2",
+            "ddpg.hidden=[8,8,8]", "ddpg.batch_size=16", "ddpg.warmup_steps=40", "ddpg.replay_capacity=512",
+            "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=4", "starts.capacity=64",
+            "starts.prioritized=true")
+    cases = {"sweep": ppo + ("num_seeds=8",), "ppo_envs": ppo + ("parallel=envs",),
+             "ddpg_envs": ddpg + ("parallel=envs",)}
     out = {}
     for name, base in cases.items():
         for n in (4, 1):
@@ -53,8 +56,9 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_sharded_sweeps_and_data_parallel_envs_equal_one_device_runs():
-  env = dict(os.environ, XLA_FLAGS=runtime.xla_flags(extra={"xla_force_host_platform_device_count": "4"}),
-             JAX_PLATFORMS="cpu")
+  env = dict(
+    os.environ, XLA_FLAGS=runtime.xla_flags(extra={"xla_force_host_platform_device_count": "4"}), JAX_PLATFORMS="cpu"
+  )
   proc = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=1200)
   assert proc.returncode == 0, proc.stderr[-3000:]
   out = json.loads(proc.stdout.strip().splitlines()[-1])

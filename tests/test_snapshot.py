@@ -1,4 +1,5 @@
 """Restoring a snapshot reproduces the original trajectory bit for bit."""
+
 import jax
 import numpy as np
 
@@ -12,6 +13,7 @@ def _rollout(env, state, actions):
   def body(s, a):
     s = env.step(s, a)
     return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done)
+
   return jax.lax.scan(body, state, actions)[1]
 
 
@@ -28,12 +30,15 @@ def _replays(env, variants):
     snap, blank = snapshot.take(env, mid), snapshot.take(env, template)
     starts = [mid]
     for drop in variants:
-      partial = snap.replace(data={f: (blank if f in drop else snap).data[f] for f in snap.data},
-                             info=(blank if "info" in drop else snap).info)
+      partial = snap.replace(
+        data={f: (blank if f in drop else snap).data[f] for f in snap.data},
+        info=(blank if "info" in drop else snap).info,
+      )
       starts.append(snapshot.restore(env, template, partial))
     starts = jax.tree.map(lambda *xs: jax.numpy.stack(xs), *starts)
     trajs = jax.vmap(lambda s: _rollout(env, s, actions[K_BEFORE:]))(starts)
     return [jax.tree.map(lambda x: x[i], trajs) for i in range(len(variants) + 1)]
+
   original, *replays = jax.jit(run)(jax.random.PRNGKey(3))
   return original, replays
 

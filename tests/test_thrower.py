@@ -1,4 +1,5 @@
 """Thrower: goal and table hits terminate, exact flight, the cup holds at rest, exact snapshots, jit/vmap."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,6 +27,7 @@ def fns(env):
     def body(s, a):
       s = jax.vmap(env.step)(s, a)
       return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
+
     return jax.lax.scan(body, state, actions)
 
   return reset, step, rollout

@@ -1,4 +1,5 @@
 """The host loop never hangs silently: a chunk that does not return ends the run with a report."""
+
 import json
 import os
 import subprocess
@@ -43,8 +44,13 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_a_chunk_that_never_returns_ends_the_run_with_a_report(tmp_path):
-  proc = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True, text=True, timeout=300,
-                        env=dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS=runtime.xla_flags()))
+  proc = subprocess.run(
+    [sys.executable, "-c", SCRIPT, str(tmp_path)],
+    capture_output=True,
+    text=True,
+    timeout=300,
+    env=dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS=runtime.xla_flags()),
+  )
   assert proc.returncode == watchdog.EXIT_CODE, proc.stderr[-2000:]
   assert "returned" not in proc.stdout
   err = proc.stderr
@@ -60,15 +66,16 @@ def test_a_chunk_that_never_returns_ends_the_run_with_a_report(tmp_path):
 
 def test_limit_rule():
   assert watchdog.limit(None, None) == watchdog.FLOOR_S == 900.0
-  assert watchdog.limit(10.0, None) == 900.0            # 20 x 10 s < 15 min
-  assert watchdog.limit(100.0, None) == 2000.0          # 20 x the first chunk
-  assert watchdog.limit(100.0, 5.0) == 5.0              # a configured limit wins
+  assert watchdog.limit(10.0, None) == 900.0  # 20 x 10 s < 15 min
+  assert watchdog.limit(100.0, None) == 2000.0  # 20 x the first chunk
+  assert watchdog.limit(100.0, 5.0) == 5.0  # a configured limit wins
   assert watchdog.limit(None, 7.0) == 7.0
 
 
 def test_guard_calls_exit_only_after_the_limit():
   import threading
   import time
+
   exits = []
   with watchdog.guard(0.2, "quick", exit=exits.append):
     pass
@@ -81,16 +88,19 @@ def test_guard_calls_exit_only_after_the_limit():
 
 
 def test_xla_flags_keep_the_users_own_values():
-  assert runtime.xla_flags("") == ("--xla_cpu_use_fusion_emitters=false "
-                                   "--xla_cpu_enable_concurrency_optimized_scheduler=false")
+  assert runtime.xla_flags("") == (
+    "--xla_cpu_use_fusion_emitters=false --xla_cpu_enable_concurrency_optimized_scheduler=false"
+  )
   mine = "--xla_cpu_use_fusion_emitters=true --xla_force_host_platform_device_count=2"
   assert runtime.xla_flags(mine) == mine + " --xla_cpu_enable_concurrency_optimized_scheduler=false"
   assert runtime.xla_flags("", {"xla_force_host_platform_device_count": "4"}).endswith(
-      "--xla_force_host_platform_device_count=4")
+    "--xla_force_host_platform_device_count=4"
+  )
 
 
 @pytest.mark.parametrize("bad", ["chunk_timeout=0", "chunk_timeout=fast"])
 def test_chunk_timeout_config_errors(bad):
   from mjx_starts import config
+
   with pytest.raises(config.ConfigError, match="chunk_timeout"):
     config.load(None, (bad,))

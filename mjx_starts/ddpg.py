@@ -160,8 +160,12 @@ def make(cfg: Config, env) -> DDPG:
   # --- one gradient step --------------------------------------------------------------------------
   LEARNER = ("params", "target", "actor_opt", "critic_opt", "noise_scale", "noise_distance", "updates")
 
-  def update(ts: TrainState, key):
-    """One gradient step from a replay batch (a no-op before warmup); returns (learner fields, info)."""
+  def update(ts: TrainState, key, i=None):
+    """One gradient step from a replay batch (a no-op before warmup); returns (learner fields, info).
+
+    `i` (optional, unbatched): the step's index in `learn`'s scan. Given, the action distance (a fresh
+    9,860-weight perturbation and two actor passes) is computed only at steps with ``i % adapt_every == 0``,
+    under a `lax.cond` that stays a real branch under the seed vmap; elsewhere it is unused anyway."""
     k_batch, k_noise = jax.random.split(key)
     batch, _, _ = replay.sample(ts.replay, k_batch, d.batch_size)
     obs, next_obs = norm(ts.obs_stats, batch["obs"]), norm(ts.obs_stats, batch["next_obs"])
@@ -176,7 +180,8 @@ def make(cfg: Config, env) -> DDPG:
     }
 
     adapt = ts.updates % d.adapt_every == 0
-    dist = action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
+    measure = lambda: action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
+    dist = measure() if i is None else jax.lax.cond(i % d.adapt_every == 0, measure, lambda: ts.noise_distance)
     new = dict(
       params=params,
       target=polyak(ts.target, params),
@@ -192,12 +197,25 @@ def make(cfg: Config, env) -> DDPG:
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q.mean(), "active": active.astype(jnp.float32)}
 
   def learn(ts: TrainState, key):
-    """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile."""
+    """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile.
 
-    def body(learner, k):
-      return update(ts.replace(**learner), k)
+    All or none of them are active (`active` depends only on fields fixed here), so `updates` is a
+    multiple of `updates_per_step` on entry; when that is a multiple of `adapt_every`, the adaption
+    steps are the scan indices ``i % adapt_every == 0`` and `update` skips the distance elsewhere."""
+    keys = jax.random.split(key, d.updates_per_step)
+    if d.updates_per_step % d.adapt_every == 0:
 
-    learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, jax.random.split(key, d.updates_per_step))
+      def body(learner, x):
+        return update(ts.replace(**learner), *x)
+
+      xs = (keys, jnp.arange(d.updates_per_step))
+    else:
+
+      def body(learner, k):
+        return update(ts.replace(**learner), k)
+
+      xs = keys
+    learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, xs)
     return ts.replace(**learner), info
 
   # --- one iteration: rollout with perturbed actors, replay insert, updates ----------------------

@@ -18,16 +18,20 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import sum_tree
+from mjx_starts import schema, sum_tree
 
 __all__ = [
   "FlatState",
   "FlatBuffer",
   "flat",
+  "FLAT_ARGS",
+  "validate_flat_args",
   "EpisodicState",
   "EpisodicBuffer",
   "episodic",
   "ADMISSIONS",
+  "EPISODIC_ARGS",
+  "validate_episodic_args",
   "episodic_init",
   "episodic_add_trajectories",
   "episodic_sample",
@@ -106,6 +110,28 @@ class FlatBuffer(NamedTuple):
   current: Callable[[FlatState, jax.Array, jax.Array], jax.Array]
 
 
+FLAT_ARGS = {"capacity": dict(low=1), "alpha": dict(low=0.0), "eps": dict(above=0.0)}
+"""The allowed values of `flat`'s options, as `schema.field` bounds (the `starts:` config section uses them)."""
+
+
+def _validate(kind: str, limits: dict, values: dict, why: dict) -> None:
+  for name, value in values.items():
+    allowed = schema.violation(value, **limits[name])
+    if allowed is not None:
+      allowed = f"one of {allowed}" if "choices" in limits[name] else allowed
+      raise ValueError(f"{kind} buffer {name} must be {allowed}{why.get(name, '')}, got {value!r}")
+
+
+def validate_flat_args(capacity: int, alpha: float, eps: float) -> None:
+  """Raise ``ValueError`` unless `flat`'s options lie in `FLAT_ARGS`."""
+  _validate(
+    "flat",
+    FLAT_ARGS,
+    {"capacity": capacity, "alpha": alpha, "eps": eps},
+    {"eps": " (a zero priority could never be sampled)"},
+  )
+
+
 def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4, eps: float = 1e-6) -> FlatBuffer:
   """A FIFO buffer of the ``capacity`` most recently added items (paper 4.3.1).
 
@@ -140,12 +166,7 @@ def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4, 
     added in between).
   """
   capacity = int(capacity)
-  if capacity < 1:
-    raise ValueError(f"flat buffer capacity must be >= 1, got {capacity}")
-  if not alpha >= 0:
-    raise ValueError(f"alpha must be >= 0, got {alpha}")
-  if not eps > 0:
-    raise ValueError(f"eps must be > 0 (a zero priority could never be sampled), got {eps}")
+  validate_flat_args(capacity, alpha, eps)
 
   def priority(delta):
     return (jnp.abs(jnp.asarray(delta, jnp.float32)) + jnp.float32(eps)) ** jnp.float32(alpha)
@@ -292,6 +313,21 @@ ADMISSIONS = ("beats_lowest", "beats_or_ties_lowest", "free_only")
 
 TRAJECTORY_FIELDS = ("states", "rewards", "length", "valid", "class_id", "traj_id", "t0", "version")
 _INT_FIELDS = ("length", "class_id", "traj_id", "t0", "version")
+
+EPISODIC_ARGS = {
+  "num_main": dict(low=1),
+  "num_sub": dict(low=0),
+  "max_len": dict(low=1),
+  "eps": dict(above=0.0),
+  "admission": dict(choices=ADMISSIONS),
+}
+"""The allowed values of `episodic`'s options, as `schema.field` bounds (the `starts:` config section uses them)."""
+
+
+def validate_episodic_args(num_main: int, num_sub: int, max_len: int, eps: float, admission: str) -> None:
+  """Raise ``ValueError`` unless `episodic`'s options lie in `EPISODIC_ARGS`."""
+  values = {"num_main": num_main, "num_sub": num_sub, "max_len": max_len, "eps": eps, "admission": admission}
+  _validate("episodic", EPISODIC_ARGS, values, {})
 
 
 def _eq1(returns: jax.Array, mask: jax.Array, eps: float, axis: int = -1) -> jax.Array:
@@ -617,12 +653,7 @@ def episodic(
   - ``probabilities(state) -> (p_class [M], p_traj [M, 1+S])``: ``episodic_probabilities``.
   """
   num_main, num_sub, max_len = int(num_main), int(num_sub), int(max_len)
-  if num_main < 1 or num_sub < 0 or max_len < 1:
-    raise ValueError(f"need num_main >= 1, num_sub >= 0, max_len >= 1; got {num_main}, {num_sub}, {max_len}")
-  if admission not in ADMISSIONS:
-    raise ValueError(f"admission must be one of {ADMISSIONS}, got {admission!r}")
-  if not eps > 0:
-    raise ValueError(f"eps must be > 0, got {eps}")
+  validate_episodic_args(num_main, num_sub, max_len, eps, admission)
   return EpisodicBuffer(
     init=functools.partial(episodic_init, num_main=num_main, num_sub=num_sub, max_len=max_len),
     add_trajectories=functools.partial(episodic_add_trajectories, admission=admission, max_adds=max_adds),

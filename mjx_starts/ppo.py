@@ -97,10 +97,7 @@ def make(cfg: Config, env) -> PPO:
   batch = steps_per_iter
   seg = p.unroll_length if p.gae_segment is None else p.gae_segment
   num_segments = p.num_envs * (p.unroll_length // seg)
-  units = num_segments if p.recompute_advantages else batch  # what minibatches are drawn from
-  if units % p.num_minibatches:
-    what = "num_envs * unroll_length / gae_segment" if p.recompute_advantages else "num_envs * unroll_length"
-    raise ValueError(f"ppo.num_minibatches: {p.num_minibatches} must divide {what} = {units}")
+  units = num_segments if p.recompute_advantages else batch  # what minibatches are drawn from (config.PPO checks)
   obs_norm = normalize.make(p.normalize_obs)
   norm = obs_norm.apply
 

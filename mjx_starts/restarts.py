@@ -51,7 +51,7 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import snapshot
+from mjx_starts import buffers, schema, snapshot
 
 BUFFERS = ("none", "flat", "episodic")
 MODES = ("slots", "episodes")
@@ -84,29 +84,46 @@ def buffered_slots(ratio: float, num_envs: int, envs_key: str = "num_envs", mode
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-  """Static restart settings; validated at construction."""
+  """Start-state buffer and restart settings (paper 4.3): the ``starts:`` section of a run's config.
 
-  buffer: str = "none"
-  mode: str = "slots"
-  horizon: Optional[int] = None  # flat buffer: steps from a buffered start (None: T)
-  start_after: int = 0  # training steps before buffered starts begin
-  min_fill: int = 1  # states (flat) or trajectories (episodic) needed first (>= 1)
-  pool_size: Optional[int] = None  # ready starts per pool (None: num_envs)
-  refresh: Optional[int] = None  # pool rows redrawn per step (None: ceil(pool_size / 8))
+  Checked on construction (`mjx_starts.schema`), in library code as from YAML; errors name the key
+  as ``starts.<field>``. The buffer options' allowed values are the buffer factories' own
+  (`buffers.FLAT_ARGS`, `buffers.EPISODIC_ARGS`), so a value this section accepts is one the buffers
+  accept.
+  """
+
+  buffer: str = schema.field("none", choices=BUFFERS)
+  ratio: float = schema.field(0.0, low=0.0, high=1.0, doc="share of experienced steps from buffered starts")
+  mode: str = schema.field("slots", choices=MODES)
+  horizon: Optional[int] = schema.field(None, low=1, doc="flat buffer: steps from a buffered start (null: T)")
+  start_after: int = schema.field(0, low=0, doc="training steps before buffered starts are used")
+  min_fill: int = schema.field(1, low=1, doc="states (flat) or trajectories (episodic) stored before buffered starts")
+  # flat buffer
+  capacity: int = schema.field(20_000, **buffers.FLAT_ARGS["capacity"])
+  prioritized: bool = schema.field(False)
+  alpha: float = schema.field(0.4, **buffers.FLAT_ARGS["alpha"])
+  eps: float = schema.field(1e-6, **buffers.FLAT_ARGS["eps"])
+  store_every: int = schema.field(1, low=1, doc="keep every k-th step of a rollout's visited states")
+  refresh_priorities: bool = schema.field(
+    True,
+    doc="prioritized flat buffer: write the TD error of an episode's first step back as its start "
+    "state's priority (false: a state keeps the priority it was stored with)",
+  )
+  # episodic buffer
+  num_main: int = schema.field(100, **buffers.EPISODIC_ARGS["num_main"])
+  num_sub: int = schema.field(10, **buffers.EPISODIC_ARGS["num_sub"])
+  episodic_eps: float = schema.field(1e-8, **buffers.EPISODIC_ARGS["eps"])
+  admission: str = schema.field(
+    "beats_lowest",
+    doc="replace the lowest-return trajectory when full: on a strictly greater return, also on ties, or never",
+    **buffers.EPISODIC_ARGS["admission"],
+  )
+  # start pools
+  pool_size: Optional[int] = schema.field(None, low=1, doc="ready starts per pool (null: num_envs)")
+  refresh: Optional[int] = schema.field(None, low=1, doc="pool rows redrawn per step (null: ceil(pool_size / 8))")
 
   def __post_init__(self):
-    if self.buffer not in BUFFERS:
-      raise ValueError(f"restarts.buffer: got {self.buffer!r}; allowed: {', '.join(BUFFERS)}")
-    if self.mode not in MODES:
-      raise ValueError(f"restarts.mode: got {self.mode!r}; allowed: {', '.join(MODES)}")
-    for name in ("horizon", "pool_size", "refresh"):
-      v = getattr(self, name)
-      if v is not None and (not isinstance(v, int) or v < 1):
-        raise ValueError(f"restarts.{name}: got {v!r}; allowed: a positive integer or None")
-    for name, low in (("start_after", 0), ("min_fill", 1)):
-      v = getattr(self, name)
-      if not isinstance(v, int) or v < low:
-        raise ValueError(f"restarts.{name}: got {v!r}; allowed: an integer >= {low}")
+    schema.check(self, "starts")
 
 
 @chex.dataclass(frozen=True)

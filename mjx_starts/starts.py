@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_starts import buffers, restarts
-from mjx_starts.config import Starts
+from mjx_starts.restarts import Config as Starts
 
 
 def make(cfg: Starts, env, num_envs: int):
@@ -18,16 +18,7 @@ def make(cfg: Starts, env, num_envs: int):
     buffer = buffers.episodic(
       cfg.num_main, cfg.num_sub, int(env.episode_length), eps=cfg.episodic_eps, admission=cfg.admission
     )
-  rcfg = restarts.Config(
-    buffer=cfg.buffer,
-    mode=cfg.mode,
-    horizon=cfg.horizon,
-    start_after=cfg.start_after,
-    min_fill=cfg.min_fill,
-    pool_size=cfg.pool_size,
-    refresh=cfg.refresh,
-  )
-  return restarts.Restarter(env, rcfg, num_envs, buffer), buffer
+  return restarts.Restarter(env, cfg, num_envs, buffer), buffer
 
 
 def init_buffer(restarter, buffer):

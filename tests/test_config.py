@@ -15,10 +15,12 @@ def _choices(cls, name):
 
 def test_offered_choices_are_the_implemented_ones():
   assert (
-    _choices(config.Starts, "admission") == buffers.ADMISSIONS == ("beats_lowest", "beats_or_ties_lowest", "free_only")
+    _choices(restarts.Config, "admission")
+    == buffers.ADMISSIONS
+    == ("beats_lowest", "beats_or_ties_lowest", "free_only")
   )
-  assert _choices(config.Starts, "buffer") == restarts.BUFFERS
-  assert _choices(config.Starts, "mode") == restarts.MODES
+  assert _choices(restarts.Config, "buffer") == restarts.BUFFERS
+  assert _choices(restarts.Config, "mode") == restarts.MODES
   env = envs.make("point_mass")
   for admission in buffers.ADMISSIONS:  # every admission a config accepts builds its buffer
     cfg = config.load(None, ("starts.buffer=episodic", f"starts.admission={admission}"))
@@ -54,14 +56,13 @@ def test_config_and_restarts_share_ranges_and_names():
   cfg = config.load(None, ("starts.buffer=flat", "starts.eps=1.0e-12", "starts.min_fill=1", "starts.horizon=1"))
   restarter, buffer = starts.make(cfg.starts, envs.make("point_mass"), 16)
   assert (restarter.cfg.min_fill, restarter.cfg.horizon, restarter.horizon) == (1, 1, 1)
-  with pytest.raises(ValueError, match="restarts.min_fill: got 0; allowed: an integer >= 1"):
-    restarts.Config(min_fill=0)
+  with pytest.raises(config.ConfigError, match="starts.min_fill: got 0; allowed: >= 1"):
+    restarts.Config(min_fill=0)  # the starts: section built in code is checked as from YAML
   with pytest.raises(ValueError, match="eps must be > 0"):
     buffers.flat(8, eps=0.0)
   with pytest.raises(ValueError, match="eps must be > 0"):
     buffers.episodic(2, 1, 4, eps=0.0)
-  restart_fields = {f.name for f in dataclasses.fields(restarts.Config)}
-  assert restart_fields <= {f.name for f in dataclasses.fields(config.Starts)}  # one name per setting
+  assert config.Config().starts is not None and restarter.cfg is cfg.starts  # one class for the section
 
 
 @pytest.mark.parametrize(

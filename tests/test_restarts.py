@@ -139,12 +139,15 @@ def test_episodic_buffer_starts_run_for_T_minus_t():
 
 
 def test_config_errors_name_the_field():
-  with pytest.raises(ValueError, match="restarts.mode.*slots, episodes"):
+  # restarts.Config is the starts: section; built in code it is checked as from YAML, keys named so.
+  with pytest.raises(ValueError, match="^starts.mode: got 'sometimes'; allowed: slots, episodes$"):
     restarts.Config(mode="sometimes")
-  with pytest.raises(ValueError, match="restarts.buffer.*none, flat, episodic"):
+  with pytest.raises(ValueError, match="^starts.buffer: got 'fifo'; allowed: none, flat, episodic$"):
     restarts.Config(buffer="fifo")
-  with pytest.raises(ValueError, match="restarts.horizon"):
+  with pytest.raises(ValueError, match="^starts.horizon: got 0; allowed: >= 1$"):
     restarts.Config(horizon=0)
+  with pytest.raises(ValueError, match="^starts.pool_size: got 2.5; allowed: an integer$"):
+    restarts.Config(pool_size=2.5)
 
 
 def test_concrete_inexact_slot_ratio_is_refused_on_the_host():

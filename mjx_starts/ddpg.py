@@ -11,7 +11,7 @@ observation: time limits and buffer horizons are truncations and bootstrap (Pard
 terminations cut the bootstrap. The TD errors ``y - Q(s, a)`` of the visited states are their
 priorities in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
 step from a buffered state, computed like the others from the rollout before this iteration's
-updates, is written back as that state's new priority (`starts.refresh_priorities`); the episodic
+updates, is written back as that state's new priority (`restarts.refresh_priorities`); the episodic
 buffer lives in the restarter and needs nothing from the agent (paper 5.1.1).
 
 **Schedule.** One iteration collects `steps_per_update` steps from each of `num_envs` envs with the
@@ -45,14 +45,14 @@ import jax.flatten_util
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import buffers, loop, normalize, rollout, starts
+from mjx_starts import buffers, loop, normalize, restarts, rollout
 from mjx_starts.config import Config
 from mjx_starts.networks import Actor, Critic
 
 
 @chex.dataclass(frozen=True)
 class TrainState(loop.TrainState):
-  """`loop.TrainState` (obs_stats, restarts, buffer, key, steps, ratio) and DDPG's own fields."""
+  """`loop.TrainState` (obs_stats, restarts, start_buffer, key, steps, ratio) and DDPG's own fields."""
 
   params: Any  # {'actor': ..., 'critic': ...}
   target: Any  # target networks, same structure as params
@@ -88,7 +88,7 @@ def _is_layer_norm(path) -> bool:
 def make(cfg: Config, env) -> DDPG:
   d = cfg.ddpg
   n_envs = d.num_envs
-  restarter, buffer = starts.make(cfg.starts, env, n_envs)
+  restarter, buffer = restarts.make(cfg.starts, env, n_envs)
   actor = Actor(d.hidden, env.action_size)
   critic = Critic(d.hidden)
   actor_optim, critic_optim = optax.adam(d.actor_lr), optax.adam(d.critic_lr)
@@ -210,18 +210,18 @@ def make(cfg: Config, env) -> DDPG:
       return jax.vmap(actor.apply)(noisy, norm(stats, obs)), {}
 
     rs, buf, steps, tr = rollout.collect(
-      restarter, act_noisy, ts.restarts, ts.buffer, ts.steps, ts.ratio, k_roll, d.steps_per_update
+      restarter, act_noisy, ts.restarts, ts.start_buffer, ts.steps, ts.ratio, k_roll, d.steps_per_update
     )
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
     delta = td_target(ts.target, tr["reward"], tr["terminated"], next_obs) - critic.apply(
       ts.params["critic"], obs, tr["action"]
     )
-    buf, refreshed = starts.feed(cfg.starts, buffer, buf, tr, delta)
+    buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
     items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs", "terminated")}
     stats = obs_norm.update(stats, tr["obs"])
-    ts = ts.replace(replay=replay.add(ts.replay, items), obs_stats=stats, restarts=rs, buffer=buf, steps=steps)
+    ts = ts.replace(replay=replay.add(ts.replay, items), obs_stats=stats, restarts=rs, start_buffer=buf, steps=steps)
     ts, info = learn(ts, k_upd)
 
     metrics = {k: v.mean() for k, v in info.items()}

@@ -25,7 +25,7 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import evaluate, normalize, starts
+from mjx_starts import evaluate, normalize, restarts
 from mjx_starts.config import Config
 
 
@@ -35,7 +35,7 @@ class TrainState:
 
   obs_stats: normalize.Stats
   restarts: Any  # restarts.State
-  buffer: Any  # start-buffer state (a placeholder scalar without a buffer)
+  start_buffer: Any  # start-buffer state (a placeholder scalar without a buffer); not DDPG's replay
   key: jax.Array
   steps: jax.Array  # training env steps so far (all envs)
   ratio: jax.Array  # start ratio (traced, so sweeps can vmap over it)
@@ -74,7 +74,7 @@ def make(
   Args:
     cfg: the run's config (eval schedule, total steps, start settings).
     env: the environment (evaluation resets it from its own start distribution).
-    restarter, buffer: from `starts.make` (buffer None without a start buffer).
+    restarter, buffer: from `restarts.make` (buffer None without a start buffer).
     steps_per_iter: env steps one iteration collects over all envs.
     state_type: the agent's `TrainState` subclass.
     init_agent: ``init_agent(key_a, key_b) -> dict``, the agent's own state fields; two keys, one
@@ -91,12 +91,12 @@ def make(
 
   def init(key, ratio=None) -> TrainState:
     k_a, k_b, k_env, k_next = jax.random.split(key, 4)
-    buf = starts.init_buffer(restarter, buffer)
+    buf = restarts.init_buffer(restarter, buffer)
     return state_type(
       **init_agent(k_a, k_b),
       obs_stats=normalize.init(env.observation_size),
       restarts=restarter.init(k_env, buf),
-      buffer=buf,
+      start_buffer=buf,
       key=k_next,
       steps=jnp.zeros((), jnp.int32),
       ratio=jnp.asarray(cfg.starts.ratio if ratio is None else ratio, jnp.float32),
@@ -113,7 +113,7 @@ def make(
       metrics.update(chunk_metrics(ts))
     key, k_eval = jax.random.split(ts.key)
     metrics.update(evaluate.evaluate(env, lambda obs, k: act(ts, obs, k), k_eval, cfg.eval.episodes))
-    metrics.update(starts.buffer_metrics(cfg.starts, buffer, ts.buffer))
+    metrics.update(restarts.buffer_metrics(cfg.starts, buffer, ts.start_buffer))
     metrics["steps"] = ts.steps
     return ts.replace(key=key), metrics
 

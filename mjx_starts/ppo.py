@@ -5,7 +5,7 @@ time limits and buffer horizons are truncations, so the TD target bootstraps fro
 observation; only terminations cut the bootstrap. The state-value TD errors of the rollout,
 ``delta = r + gamma * (1 - terminated) * V(s') - V(s)``, are also the priorities of the visited
 states in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
-step from a buffered state is written back as that state's new priority (`starts.refresh_priorities`).
+step from a buffered state is written back as that state's new priority (`restarts.refresh_priorities`).
 
 Two families of settings share this file (see `mjx_starts.config.PPO`): the paper's Baselines-style
 PPO (2 x 64 tanh nets, a clipped Gaussian with a free log-std, advantages computed once per rollout)
@@ -30,14 +30,14 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import distributions, loop, normalize, rollout, starts
+from mjx_starts import distributions, loop, normalize, restarts, rollout
 from mjx_starts.config import Config
 from mjx_starts.networks import GaussianPolicy, StateDependentPolicy, Value
 
 
 @chex.dataclass(frozen=True)
 class TrainState(loop.TrainState):
-  """`loop.TrainState` (obs_stats, restarts, buffer, key, steps, ratio) and PPO's own fields."""
+  """`loop.TrainState` (obs_stats, restarts, start_buffer, key, steps, ratio) and PPO's own fields."""
 
   params: Any  # {'policy': ..., 'value': ...}
   opt_state: Any
@@ -82,7 +82,7 @@ class PPO(NamedTuple):
 
 def make(cfg: Config, env) -> PPO:
   p = cfg.ppo
-  restarter, buffer = starts.make(cfg.starts, env, p.num_envs)
+  restarter, buffer = restarts.make(cfg.starts, env, p.num_envs)
   dist = distributions.get(p.distribution)
   policy_hidden = p.hidden if p.policy_hidden is None else p.policy_hidden
   value_hidden = p.hidden if p.value_hidden is None else p.value_hidden
@@ -175,7 +175,7 @@ def make(cfg: Config, env) -> PPO:
       return dist.squash(raw), {"raw_action": raw, "logp": dist.log_prob(loc, scale, raw)}
 
     rs, buf, steps, tr = rollout.collect(
-      restarter, act_raw, ts.restarts, ts.buffer, ts.steps, ts.ratio, k_roll, p.unroll_length
+      restarter, act_raw, ts.restarts, ts.start_buffer, ts.steps, ts.ratio, k_roll, p.unroll_length
     )
     if p.obs_stats_update == "before":
       stats = obs_norm.update(stats, tr["obs"])
@@ -185,7 +185,7 @@ def make(cfg: Config, env) -> PPO:
     d["v_next"] = value.apply(params["value"], d["next_obs"])
     delta, adv, target = advantages(d, value.apply(params["value"], d["obs"]), d["v_next"])
     td = unsegment(delta)
-    buf, refreshed = starts.feed(cfg.starts, buffer, buf, tr, td)
+    buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, td)
 
     if p.recompute_advantages:  # minibatches of whole segments: [M, seg, ...]
       data = {k: v for k, v in d.items() if k != "next_obs"}
@@ -219,7 +219,9 @@ def make(cfg: Config, env) -> PPO:
     metrics.update(rollout.episode_metrics(tr))
     metrics["td_abs_mean"] = jnp.abs(delta).mean()
     metrics.update(refreshed)
-    ts = ts.replace(params=params, opt_state=opt_state, obs_stats=stats, restarts=rs, buffer=buf, key=key, steps=steps)
+    ts = ts.replace(
+      params=params, opt_state=opt_state, obs_stats=stats, restarts=rs, start_buffer=buf, key=key, steps=steps
+    )
     return ts, metrics
 
   run = loop.make(

@@ -80,9 +80,23 @@ DDPG_EPISODIC = (
 )
 
 
+# Fields renamed since the pins were taken: digested under their pinned names, in the pinned order.
+PINNED_NAMES = {"start_buffer": "buffer"}
+
+
+def _pinned_leaves(tree):
+  """(path, leaf) of `tree` as when the pins were taken: top-level fields renamed back
+  (`PINNED_NAMES`) and, since chex dataclasses flatten their fields in name order, reordered so."""
+  leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+  if not isinstance(tree, loop.TrainState):
+    return leaves
+  renamed = [((jax.tree_util.GetAttrKey(PINNED_NAMES.get(p[0].name, p[0].name)),) + p[1:], x) for p, x in leaves]
+  return sorted(renamed, key=lambda item: item[0][0].name)  # stable: a field's own leaves keep their order
+
+
 def _digest(tree) -> str:
   h = hashlib.sha256()
-  for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]:
+  for path, leaf in _pinned_leaves(tree):
     a = np.asarray(jax.random.key_data(leaf) if jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key) else leaf)
     h.update(f"{jax.tree_util.keystr(path)}{a.dtype}{a.shape}".encode())
     h.update(np.ascontiguousarray(a).tobytes())

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import envs
-from mjx_starts import buffers, config, restarts, rollout, starts, sum_tree
+from mjx_starts import buffers, config, restarts, rollout, sum_tree
 
 N, STEPS, HORIZON = 16, 160, 4
 PUSHED = slice(12, 16)  # these slots always push +x, so they leave the arena and terminate
@@ -222,7 +222,7 @@ def test_first_step_td_errors_become_the_start_states_priorities():
     ),
   ).starts
   env = envs.make("point_mass")
-  r, buffer = starts.make(cfg, env, 8)
+  r, buffer = restarts.make(cfg, env, 8)
 
   def act(obs, k):
     return jax.random.uniform(k, (8, 2), minval=-1, maxval=1), {}
@@ -232,11 +232,11 @@ def test_first_step_td_errors_become_the_start_states_priorities():
     rs, buf, n, tr = rollout.collect(r, act, rs, buf, n, 0.5, key, 8)
     td = jnp.arange(64, dtype=jnp.float32).reshape(8, 8) + 100.0 * jax.random.uniform(key)
     before = buf
-    buf, m = starts.refresh_priorities(cfg, buffer, buf, tr, td)
-    off, m_off = starts.refresh_priorities(dataclasses.replace(cfg, refresh_priorities=False), buffer, before, tr, td)
-    return rs, starts.feed_flat(cfg, buffer, buf, tr, td), n, (tr, td, before, buf, off, m, m_off)
+    buf, m = restarts.refresh_priorities(cfg, buffer, buf, tr, td)
+    off, m_off = restarts.refresh_priorities(dataclasses.replace(cfg, refresh_priorities=False), buffer, before, tr, td)
+    return rs, restarts.feed_flat(cfg, buffer, buf, tr, td), n, (tr, td, before, buf, off, m, m_off)
 
-  buf = starts.init_buffer(r, buffer)
+  buf = restarts.init_buffer(r, buffer)
   rs, n, written, stale = r.init(jax.random.PRNGKey(0), buf), 0, 0, 0
   for i in range(10):  # 80 steps: original episodes end at step 49, then buffered ones every 2 steps
     rs, buf, n, (tr, td, before, after, off, m, m_off) = iteration(rs, buf, n, jax.random.PRNGKey(i + 1))

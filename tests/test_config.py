@@ -6,7 +6,7 @@ import glob
 import pytest
 
 import envs
-from mjx_starts import buffers, config, restarts, starts
+from mjx_starts import buffers, config, restarts
 
 
 def _choices(cls, name):
@@ -15,14 +15,16 @@ def _choices(cls, name):
 
 def test_offered_choices_are_the_implemented_ones():
   assert (
-    _choices(config.Starts, "admission") == buffers.ADMISSIONS == ("beats_lowest", "beats_or_ties_lowest", "free_only")
+    _choices(restarts.Config, "admission")
+    == buffers.ADMISSIONS
+    == ("beats_lowest", "beats_or_ties_lowest", "free_only")
   )
-  assert _choices(config.Starts, "buffer") == restarts.BUFFERS
-  assert _choices(config.Starts, "mode") == restarts.MODES
+  assert _choices(restarts.Config, "buffer") == restarts.BUFFERS
+  assert _choices(restarts.Config, "mode") == restarts.MODES
   env = envs.make("point_mass")
   for admission in buffers.ADMISSIONS:  # every admission a config accepts builds its buffer
     cfg = config.load(None, ("starts.buffer=episodic", f"starts.admission={admission}"))
-    restarter, buffer = starts.make(cfg.starts, env, cfg.ppo.num_envs)
+    restarter, buffer = restarts.make(cfg.starts, env, cfg.ppo.num_envs)
     assert isinstance(buffer, buffers.EpisodicBuffer) and restarter.cfg.buffer == "episodic"
 
 
@@ -52,16 +54,15 @@ def test_values_the_code_rejects_are_config_errors(overrides, message):
 def test_config_and_restarts_share_ranges_and_names():
   # The smallest values a config accepts are accepted by the buffers and the restarter, and one below is not.
   cfg = config.load(None, ("starts.buffer=flat", "starts.eps=1.0e-12", "starts.min_fill=1", "starts.horizon=1"))
-  restarter, buffer = starts.make(cfg.starts, envs.make("point_mass"), 16)
+  restarter, buffer = restarts.make(cfg.starts, envs.make("point_mass"), 16)
   assert (restarter.cfg.min_fill, restarter.cfg.horizon, restarter.horizon) == (1, 1, 1)
-  with pytest.raises(ValueError, match="restarts.min_fill: got 0; allowed: an integer >= 1"):
-    restarts.Config(min_fill=0)
+  with pytest.raises(config.ConfigError, match="starts.min_fill: got 0; allowed: >= 1"):
+    restarts.Config(min_fill=0)  # the starts: section built in code is checked as from YAML
   with pytest.raises(ValueError, match="eps must be > 0"):
     buffers.flat(8, eps=0.0)
   with pytest.raises(ValueError, match="eps must be > 0"):
     buffers.episodic(2, 1, 4, eps=0.0)
-  restart_fields = {f.name for f in dataclasses.fields(restarts.Config)}
-  assert restart_fields <= {f.name for f in dataclasses.fields(config.Starts)}  # one name per setting
+  assert config.Config().starts is not None and restarter.cfg is cfg.starts  # one class for the section
 
 
 @pytest.mark.parametrize(

@@ -251,6 +251,7 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   with (`<out>/<arm>/config.yaml`); returns (png, md, table rows). Arms without metrics are left out
   (and named in the table)."""
   import matplotlib
+  import matplotlib.ticker
 
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
@@ -303,6 +304,7 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
       ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
     ax.set_title(panel)
     ax.set_xlabel("training steps")
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g}k" if x else "0"))
     ax.set_ylabel("success rate" + (" (any of the evaluation episodes)" if fig.metric == "eval_any_success" else ""))
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)

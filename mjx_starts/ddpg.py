@@ -202,19 +202,13 @@ def make(cfg: Config, env) -> DDPG:
     All or none of them are active (`active` depends only on fields fixed here), so `updates` is a
     multiple of `updates_per_step` on entry; when that is a multiple of `adapt_every`, the adaption
     steps are the scan indices ``i % adapt_every == 0`` and `update` skips the distance elsewhere."""
-    keys = jax.random.split(key, d.updates_per_step)
-    if d.updates_per_step % d.adapt_every == 0:
+    aligned = d.updates_per_step % d.adapt_every == 0
 
-      def body(learner, x):
-        return update(ts.replace(**learner), *x)
+    def body(learner, x):
+      k, i = x
+      return update(ts.replace(**learner), k, i if aligned else None)
 
-      xs = (keys, jnp.arange(d.updates_per_step))
-    else:
-
-      def body(learner, k):
-        return update(ts.replace(**learner), k)
-
-      xs = keys
+    xs = (jax.random.split(key, d.updates_per_step), jnp.arange(d.updates_per_step))
     learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, xs)
     return ts.replace(**learner), info
 

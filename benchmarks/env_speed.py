@@ -91,7 +91,8 @@ def brax_substeps(env) -> int:
 
 def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
   """Random- and zero-policy episode success rates (FetchReach, FetchReachJoints: success at the last
-  of 50 steps; Thrower: a goal hit within 100 steps)."""
+  of 50 steps, and the share of episodes that touch the goal region at any step; Thrower: a goal hit
+  within 100 steps)."""
   for name in names:
     env = make_env(name)
     T = env.episode_length
@@ -108,13 +109,18 @@ def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
         return (s, hits + s.metrics["success"]), ()
 
       (s, hits), _ = jax.lax.scan(body, (s, jnp.zeros(chunk)), jax.random.split(k1, T))
-      return hits.sum() if name == "thrower" else s.metrics["success"].sum()
+      success = hits.sum() if name == "thrower" else s.metrics["success"].sum()
+      return success, jnp.sum(hits > 0)
 
     for policy, scale in (("random", 1.0), ("zero", 0.0)):
       n_chunks = max(1, num_episodes // chunk)
-      total = sum(float(run(jax.random.PRNGKey(1000 + c), scale)) for c in range(n_chunks))
+      counts = [run(jax.random.PRNGKey(1000 + c), scale) for c in range(n_chunks)]
+      total, touched = (sum(float(c[i]) for c in counts) for i in (0, 1))
       n = n_chunks * chunk
-      print(f"{name:18s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})", flush=True)
+      line = f"{name:18s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})"
+      if name != "thrower":  # the goal region reached at any step, not only at the last
+        line += f"; {touched:.0f}/{n} touch the goal ({touched / n:.1%})"
+      print(line, flush=True)
 
 
 def main(argv=None) -> int:

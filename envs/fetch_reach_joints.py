@@ -26,7 +26,7 @@ moves the gripper by up to ~8 cm (shoulder lift) and ~3 cm (wrist flex).
 
 Defaults (``goal_range`` 0.4 rad, ``action_scale`` 0.1): goals lie 0.24 m from the start gripper on
 average (``fetch_reach``: 0.15 m). A uniform-random policy ends 0.56 % of episodes at the goal
-(23/4096, ``python benchmarks/envs.py --rates --envs fetch_reach_joints``; ``fetch_reach``: 0.51 %)
+(23/4096, ``python benchmarks/env_speed.py --rates --envs fetch_reach_joints``; ``fetch_reach``: 0.51 %)
 and touches the goal region in ~11 % of them (``fetch_reach``: ~15 %); the zero policy never
 succeeds. ``action_scale`` 0.05 gave 0.9 % at the last step but only ~7 % touches; ``goal_range``
 0.6 gave 0.32 % and ~2.7 % touches (2048-4096 episodes each).

@@ -109,7 +109,7 @@ def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
         return (s, hits + s.metrics["success"]), ()
 
       (s, hits), _ = jax.lax.scan(body, (s, jnp.zeros(chunk)), jax.random.split(k1, T))
-      success = hits.sum() if name == "thrower" else s.metrics["success"].sum()
+      success = hits.sum() if name.startswith("thrower") else s.metrics["success"].sum()
       return success, jnp.sum(hits > 0)
 
     for policy, scale in (("random", 1.0), ("zero", 0.0)):
@@ -118,7 +118,7 @@ def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
       total, touched = (sum(float(c[i]) for c in counts) for i in (0, 1))
       n = n_chunks * chunk
       line = f"{name:18s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})"
-      if name != "thrower":  # the goal region reached at any step, not only at the last
+      if not name.startswith("thrower"):  # the goal region reached at any step, not only at the last
         line += f"; {touched:.0f}/{n} touch the goal ({touched / n:.1%})"
       print(line, flush=True)
 

@@ -2,8 +2,10 @@
 
 A 7-DoF arm holds a ball in a cup and must throw it into a goal region (a 0.15 m square) placed at
 random on a table. Reward 1 on the step the ball hits the goal region, minus a small torque penalty
-``ctrl_cost * |a|^2``; the episode terminates (``done`` = 1) when the ball hits the goal or the table;
-the 100-step time limit is ``episode_length``, enforced by the restarts wrapper, not here.
+``ctrl_cost * |a|^2`` on the action as given (Gym's Thrower charges the raw action while MuJoCo
+clamps ``ctrl`` to [-1, 1]; an agent that clips first, PPO's ``gaussian``, pays on the clamp); the
+episode terminates (``done`` = 1) when the ball hits the goal or the table; the 100-step time limit
+is ``episode_length``, enforced by the restarts wrapper, not here.
 
 Physics choices (measured for speed, see ``benchmarks/README.md``):
 
@@ -43,6 +45,16 @@ the goal in 0.24 % of episodes (10/4096; another 2048-episode draw: 5, 0.24 %), 
 (the arm sags under gravity, the cup tips past 90° after ~17 steps and the ball drops beside the
 arm). A random policy's jerky torques shake the ball out of the cup after ~4 steps on average, so
 nearly every random episode ends with a table hit within ~15 steps. Speed: ``benchmarks/README.md``.
+
+Variants (``envs.make`` names): ``thrower`` is the class's defaults. ``thrower_hard`` is harder, as the
+paper's Thrower is: its goal centre is halfway to Gym's (``goal_center=(0.55, -0.10)``, Gym's
+(0.45, −0.05)), and its torque cost is Gym's (``ctrl_cost=2e-3``). Why: on ``thrower`` a random
+policy hits in 0.24 % of episodes (40/16,384), ~8 hits in the first 50,000 training steps, so every
+seed passes Figure 3's seed filter and most baseline seeds learn; the paper needs the filter
+("the probability of the ball impacting the goal during initial exploration is very low") and 80 %
+of its baseline seeds never learn. On ``thrower_hard`` a random policy hits in 0.018 % (3/16,384),
+~0.6 hits per 50,000 steps, so about half of the seeds see none; Gym's own goal range gives 0/8,192,
+which no seed filter could keep (``python benchmarks/env_speed.py --rates --envs thrower,thrower_hard``).
 """
 
 from __future__ import annotations
@@ -132,7 +144,8 @@ class Thrower(Env):
 
   def step(self, state: State, action: jax.Array) -> State:
     info = state.info
-    action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
+    raw = action.astype(jnp.float32)  # the torque cost sees the action as given (Gym), the motors its clamp
+    action = jnp.clip(raw, -1.0, 1.0)
     data = state.pipeline_state.replace(ctrl=action)
     data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
 
@@ -176,7 +189,7 @@ class Thrower(Env):
     data = self._place(data, ball_pos, goal)
 
     success = goal_hit.astype(jnp.float32)
-    reward = success - self.ctrl_cost * jnp.sum(jnp.square(action))
+    reward = success - self.ctrl_cost * jnp.sum(jnp.square(raw))
     info = {
       **info,
       "ball_vel": ball_vel.astype(jnp.float32),

@@ -42,11 +42,12 @@ class PPO:
   kernel_init: str = field("orthogonal", choices=("orthogonal", "lecun_uniform"))
   distribution: str = field(
     "gaussian",
-    choices=("gaussian", "tanh_normal"),
-    doc="gaussian: clipped normal, free state-independent log-std (Baselines); "
+    choices=("gaussian", "gaussian_raw", "tanh_normal"),
+    doc="gaussian: clipped normal, free state-independent log-std; gaussian_raw: the same, the env gets "
+    "the unclipped action (Baselines; an action cost sees it); "
     "tanh_normal: tanh-squashed normal, scale softplus(net) + 0.001 (Brax)",
   )
-  init_log_std: float = field(0.0, doc="gaussian only")
+  init_log_std: float = field(0.0, doc="gaussian and gaussian_raw only")
   normalize_obs: bool = field(True)
   obs_stats_update: str = field(
     "after",

@@ -1,11 +1,17 @@
 """PPO's action distributions over pre-squash ("raw") actions, as namespaces of pure functions.
 
-Both are a diagonal normal N(loc, scale) over raw actions; they differ in how a raw action becomes an
-env action in [-1, 1] and so in what their density and entropy are:
+All are a diagonal normal N(loc, scale) over raw actions; they differ in how a raw action becomes an
+env action and so in what their density and entropy are:
 
-- ``gaussian``: the raw action is clipped (OpenAI Baselines' PPO). Density and entropy are the
-  normal's; clipping is ignored, so a growing scale raises the entropy without bound while the
+- ``gaussian``: the raw action is clipped to [-1, 1] before the env sees it. Density and entropy are
+  the normal's; clipping is ignored, so a growing scale raises the entropy without bound while the
   clipped actions stop depending on it.
+- ``gaussian_raw``: the same normal, but the env gets the raw action unclipped, as OpenAI Baselines'
+  PPO hands it to Gym (openai/baselines#121: the agent does not clip; MuJoCo clamps ``ctrl`` while
+  the reward sees the raw action). Every env here clamps its action itself, so the physics is the
+  same as ``gaussian``'s; what differs is a reward that charges the action (Thrower's torque cost):
+  charged on the raw action, a large scale costs ``ctrl_cost * (loc^2 + scale^2)`` per dimension, so
+  an entropy bonus no longer grows the scale for free.
 - ``tanh_normal``: the action is ``tanh(raw)`` (Haarnoja et al. 2018; Brax PPO's default). The
   log-density carries the change of variables, ``log p(a) = log N(raw) - sum log(1 - tanh(raw)^2)``,
   and the entropy is the normal's plus ``E[log(1 - tanh(raw)^2)]``, estimated from one sample: it is
@@ -23,14 +29,14 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
-NAMES = ("gaussian", "tanh_normal")
+NAMES = ("gaussian", "gaussian_raw", "tanh_normal")
 
 
 class Distribution(NamedTuple):
   sample: Callable  # sample(loc, scale, key) -> raw
   log_prob: Callable  # log_prob(loc, scale, raw) -> log-density of the env action made from raw
   entropy: Callable  # entropy(loc, scale, key) -> entropy of the env action (an estimate for tanh)
-  squash: Callable  # squash(raw) -> env action in [-1, 1]
+  squash: Callable  # squash(raw) -> env action (in [-1, 1] except for gaussian_raw)
   mode: Callable  # mode(loc) -> deterministic env action
 
 
@@ -63,6 +69,8 @@ gaussian = Distribution(
   mode=_clip,
 )
 
+gaussian_raw = gaussian._replace(squash=lambda x: x, mode=lambda x: x)
+
 tanh_normal = Distribution(
   sample=_sample,
   log_prob=lambda loc, scale, raw: normal_log_prob(loc, scale, raw) - jnp.sum(tanh_log_det(raw), axis=-1),
@@ -75,4 +83,4 @@ tanh_normal = Distribution(
 def get(name: str) -> Distribution:
   if name not in NAMES:
     raise ValueError(f"distribution: got {name!r}; allowed: {', '.join(NAMES)}")
-  return {"gaussian": gaussian, "tanh_normal": tanh_normal}[name]
+  return {"gaussian": gaussian, "gaussian_raw": gaussian_raw, "tanh_normal": tanh_normal}[name]

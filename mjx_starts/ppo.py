@@ -86,7 +86,7 @@ def make(cfg: Config, env) -> PPO:
   dist = distributions.get(p.distribution)
   policy_hidden = p.hidden if p.policy_hidden is None else p.policy_hidden
   value_hidden = p.hidden if p.value_hidden is None else p.value_hidden
-  if p.distribution == "gaussian":
+  if p.distribution in ("gaussian", "gaussian_raw"):
     policy = GaussianPolicy(policy_hidden, env.action_size, p.init_log_std, p.activation, p.kernel_init)
   else:
     policy = StateDependentPolicy(policy_hidden, env.action_size, p.activation, p.kernel_init)

@@ -117,7 +117,7 @@ def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
     ("env=cartpole", "env: got 'cartpole'; allowed: "),
     ("starts.ratio=1.5", "starts.ratio: got 1.5; allowed: <= 1.0"),
     ("starts.ratio=0.2", "starts.ratio: a ratio > 0 needs starts.buffer"),
-    ("ppo.distribution=beta", "ppo.distribution: got 'beta'; allowed: gaussian, tanh_normal"),
+    ("ppo.distribution=beta", "ppo.distribution: got 'beta'; allowed: gaussian, gaussian_raw, tanh_normal"),
     ("ppo.activation=gelu", "ppo.activation: got 'gelu'; allowed: tanh, swish, relu"),
     ("ppo.gae_segment=7", "ppo.gae_segment: got 7; allowed: a divisor of ppo.unroll_length (128)"),
     ("ppo.value_hidden=[64,0]", "ppo.value_hidden: got [64, 0]; allowed: a list of positive integers"),
@@ -151,6 +151,21 @@ def test_tanh_normal_log_prob_is_the_change_of_variables_density():
   np.testing.assert_allclose(float(logp), np.log(dens).sum(), rtol=1e-4)
   # Large |raw|, where 1 - tanh(raw)^2 underflows in float32: the stable form stays finite.
   assert np.isfinite(float(distributions.tanh_normal.log_prob(jnp.zeros(1), jnp.ones(1), jnp.full(1, 30.0))))
+
+
+def test_gaussian_raw_is_the_gaussian_with_the_raw_action_handed_to_the_env():
+  loc, scale = jnp.array([[0.3, -2.5, 4.0]]), jnp.array([[0.5, 1.5, 3.0]])
+  raw = distributions.gaussian_raw.sample(loc, scale, jax.random.PRNGKey(0))
+  np.testing.assert_array_equal(
+    np.asarray(raw), np.asarray(distributions.gaussian.sample(loc, scale, jax.random.PRNGKey(0)))
+  )
+  np.testing.assert_array_equal(np.asarray(distributions.gaussian_raw.squash(raw)), np.asarray(raw))
+  np.testing.assert_array_equal(np.asarray(distributions.gaussian_raw.mode(loc)), np.asarray(loc))
+  np.testing.assert_array_equal(np.asarray(distributions.gaussian.mode(loc)), np.float32([[0.3, -1.0, 1.0]]))
+  for f in ("log_prob", "entropy"):
+    arg = raw if f == "log_prob" else jax.random.PRNGKey(1)
+    a = getattr(distributions.gaussian_raw, f)(loc, scale, arg)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(getattr(distributions.gaussian, f)(loc, scale, arg)))
 
 
 @pytest.mark.parametrize("scale", [1e-3, 0.5, 3.0, 1e3])

@@ -1,4 +1,5 @@
-"""Thrower: goal and table hits terminate, exact flight, the cup holds at rest, exact snapshots, jit/vmap."""
+"""Thrower: goal and table hits terminate, exact flight, the cup holds at rest, exact snapshots, jit/vmap,
+and the thrower_hard variant."""
 
 import jax
 import jax.numpy as jnp
@@ -94,6 +95,22 @@ def test_table_hit_terminates_without_reward(env, fns):
   np.testing.assert_allclose(np.asarray(s.reward), -env.ctrl_cost * 7 * 0.25, rtol=1e-6)
 
 
+def test_torque_cost_sees_the_raw_action_while_the_motors_see_its_clamp(env, fns):
+  reset, step, _ = fns
+  s = reset(jax.random.split(jax.random.PRNGKey(5), N))
+  a = jnp.tile(jnp.array([2.0, -3.0, 1.0, -1.0, 0.5, 1.5, -0.25]), (N, 1))
+  s_raw, s_clamped = step(s, a), step(s, jnp.clip(a, -1.0, 1.0))
+  for x, y in ((s_raw.pipeline_state.qpos, s_clamped.pipeline_state.qpos), (s_raw.obs, s_clamped.obs)):
+    np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+  assert np.all(np.asarray(s_raw.info["held"]) == 1)
+  np.testing.assert_allclose(
+    np.asarray(s_raw.reward), -env.ctrl_cost * (4 + 9 + 1 + 1 + 0.25 + 2.25 + 0.0625), rtol=1e-6
+  )
+  np.testing.assert_allclose(
+    np.asarray(s_clamped.reward), -env.ctrl_cost * (1 + 1 + 1 + 1 + 0.25 + 1 + 0.0625), rtol=1e-6
+  )
+
+
 def test_flight_is_ballistic_and_lands_at_the_exact_point(env, fns):
   reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(4), N))
@@ -139,3 +156,24 @@ def test_snapshot_restore_bit_exact(env, fns):
   # Both in-cup and in-flight balls are covered by the comparison.
   held = np.asarray(ref[2][:, :, -1])
   assert held.min() == 0.0 and held.max() == 1.0
+
+
+def test_thrower_hard_moves_the_goal_away_and_charges_gyms_torque_cost():
+  import envs
+
+  easy, hard = envs.make("thrower"), envs.make("thrower_hard")
+  assert hard.episode_length == easy.episode_length == 100
+  assert hard.ctrl_cost == 2e-3 and easy.ctrl_cost == 1e-3
+  np.testing.assert_array_equal(np.asarray(hard.goal_center), np.float32([0.55, -0.10]))
+  keys = jax.random.split(jax.random.PRNGKey(7), 2048)
+  s_easy, s_hard = jax.jit(jax.vmap(easy.reset))(keys), jax.jit(jax.vmap(hard.reset))(keys)
+  g_easy, g_hard = np.asarray(s_easy.info["goal"][:, :2]), np.asarray(s_hard.info["goal"][:, :2])
+  # Same keys, same noise: the hard goal is the easy one moved by the centre shift (-0.1, +0.05).
+  np.testing.assert_allclose(g_hard - g_easy, np.broadcast_to([-0.1, 0.05], g_easy.shape), atol=1e-6)
+  cup = np.asarray(s_hard.pipeline_state.mocap_pos[:, hard._ball_mocap, :2])  # the ball starts in the cup
+  far_easy, far_hard = np.linalg.norm(g_easy - cup, axis=1), np.linalg.norm(g_hard - cup, axis=1)
+  assert far_hard.mean() > far_easy.mean() + 0.09
+  # A held ball pays exactly the torque cost: 2e-3 * |a|^2.
+  s = jax.jit(jax.vmap(hard.step))(s_hard, jnp.full((2048, 7), 0.5))
+  assert np.all(np.asarray(s.info["held"]) == 1)
+  np.testing.assert_allclose(np.asarray(s.reward), -2e-3 * 7 * 0.25, rtol=1e-6)

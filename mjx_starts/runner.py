@@ -162,10 +162,8 @@ def run(
       what = (
         f"chunk {c + 1} of {algo.num_chunks} of run {cfg.name!r} ({len(labels)} runs vmapped, {cfg.env}, {cfg.agent})"
       )
-      last = checkpoint.steps(ckpt_dir)
-      kept = f"last good checkpoint: {os.path.join(ckpt_dir, str(last[-1]))}" if last else "no checkpoint yet"
       t_chunk = time.time()
-      with watchdog.guard(watchdog.limit(first_chunk_s, cfg.chunk_timeout), what, lambda: kept):
+      with watchdog.guard(watchdog.limit(first_chunk_s, cfg.chunk_timeout), what, lambda: _last_checkpoint(ckpt_dir)):
         state, m = chunk(state)
         m = jax.device_get(m)
       first_chunk_s = first_chunk_s if first_chunk_s is not None else time.time() - t_chunk
@@ -195,6 +193,12 @@ def run(
 
     plots.curves(metrics_path, os.path.join(folder, "curves.png"), title=f"{cfg.name} ({cfg.env}, {cfg.agent})")
   return folder, time.time() - t0
+
+
+def _last_checkpoint(ckpt_dir: str) -> str:
+  """The watchdog's line on what survives a hang (listed only when it reports)."""
+  last = checkpoint.steps(ckpt_dir)
+  return f"last good checkpoint: {os.path.join(ckpt_dir, str(last[-1]))}" if last else "no checkpoint yet"
 
 
 def _truncate_metrics(path: str, upto_chunk: int):

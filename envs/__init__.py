@@ -15,7 +15,7 @@ _REGISTRY = {
   "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
   "fetch_reach_joints": ("envs.fetch_reach_joints", "FetchReachJoints", 50, {}),
   "thrower": ("envs.thrower", "Thrower", 100, {}),
-  # the goal further from the cup and Gym's torque cost: random hits 13x rarer (envs/thrower.py, "Variants")
+  # the goal further from the cup and Gym's torque cost: random hits 7x rarer (envs/thrower.py, "Variants")
   "thrower_hard": ("envs.thrower", "Thrower", 100, {"goal_center": (0.55, -0.10), "ctrl_cost": 2e-3}),
 }
 _BRAX = {

@@ -49,11 +49,12 @@ nearly every random episode ends with a table hit within ~15 steps. Speed: ``ben
 Variants (``envs.make`` names): ``thrower`` is the class's defaults. ``thrower_hard`` is harder, as the
 paper's Thrower is: its goal centre is halfway to Gym's (``goal_center=(0.55, -0.10)``, Gym's
 (0.45, −0.05)), and its torque cost is Gym's (``ctrl_cost=2e-3``). Why: on ``thrower`` a random
-policy hits in 0.24 % of episodes (40/16,384), ~8 hits in the first 50,000 training steps, so every
+policy hits in 0.24 % of episodes (20/8,192), ~8 hits in the first 50,000 training steps, so every
 seed passes Figure 3's seed filter and most baseline seeds learn; the paper needs the filter
 ("the probability of the ball impacting the goal during initial exploration is very low") and 80 %
-of its baseline seeds never learn. On ``thrower_hard`` a random policy hits in 0.018 % (3/16,384),
-~0.6 hits per 50,000 steps, so about half of the seeds see none; Gym's own goal range gives 0/8,192,
+of its baseline seeds never learn. On ``thrower_hard`` a random policy hits in 0.037 % (6/16,384;
+another draw: 3/16,384), ~1.4 hits per 50,000 steps, and 8 of 16 PPO seeds had none in their first
+50,000 steps (Figure 3's CPU run); Gym's own goal range gives 0/8,192,
 which no seed filter could keep (``python benchmarks/env_speed.py --rates --envs thrower,thrower_hard``).
 """
 

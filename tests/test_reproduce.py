@@ -53,7 +53,12 @@ def test_paper_settings():
   )
   assert config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_baseline.yaml")).starts.buffer == "none"
   thr = config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml"))
-  assert (thr.env, thr.total_steps, thr.ppo.learning_rate, thr.ppo.entropy_coef) == ("thrower_hard", 2_500_000, 1e-3, 0.02)
+  assert (thr.env, thr.total_steps, thr.ppo.learning_rate, thr.ppo.entropy_coef) == (
+    "thrower_hard",
+    2_500_000,
+    1e-3,
+    0.02,
+  )
   assert thr.ppo.distribution == "gaussian_raw"
   assert (thr.starts.num_main, thr.starts.num_sub, thr.starts.start_after, thr.eval.episodes) == (50, 10, 1000, 8)
   assert not thr.ppo.deterministic_eval

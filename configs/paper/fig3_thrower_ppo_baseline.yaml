@@ -1,6 +1,6 @@
 # Paper Figure 3 (Thrower, PPO, 42 seeds after the seed filter): baseline, no start buffer.
-# Env thrower_hard, as hard as the paper's (envs/thrower.py, "Variants"): random hits 13x rarer than on
-# `thrower` (0.018 % of episodes), and Gym's torque cost 0.002 |a|^2 charged on the unclipped action, which
+# Env thrower_hard, as hard as the paper's (envs/thrower.py, "Variants"): random hits 7x rarer than on
+# `thrower` (0.037 % of episodes), and Gym's torque cost 0.002 |a|^2 charged on the unclipped action, which
 # PPO hands to the env as Baselines does (ppo.distribution gaussian_raw; openai/baselines#121).
 # PPO as paper 5.1.2: lr 1e-3, entropy 0.02, 2.5M steps, clip 0.2, GAE 0.95, gamma 0.99, 2x64 tanh nets.
 # Rollouts of 2,000 steps split over 80 envs x 25 steps (Baselines: 2,048 steps from one env), 10 epochs

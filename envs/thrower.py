@@ -54,8 +54,8 @@ seed passes Figure 3's seed filter and most baseline seeds learn; the paper need
 ("the probability of the ball impacting the goal during initial exploration is very low") and 80 %
 of its baseline seeds never learn. On ``thrower_hard`` a random policy hits in 0.037 % (6/16,384;
 another draw: 3/16,384), ~1.4 hits per 50,000 steps, and 8 of 16 PPO seeds had none in their first
-50,000 steps (Figure 3's CPU run); Gym's own goal range gives 0/8,192,
-which no seed filter could keep (``python benchmarks/env_speed.py --rates --envs thrower,thrower_hard``).
+50,000 steps (Figure 3's CPU run); Gym's own goal range gives 0/8,192, which no seed filter could
+keep (``python benchmarks/env_speed.py --rates --envs thrower,thrower_hard``).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from typing import Optional
 
 import yaml
 
-from mjx_starts import restarts, schema
+from mjx_starts import distributions, restarts, schema
 
 ConfigError = schema.ConfigError
 field = schema.field
@@ -42,7 +42,7 @@ class PPO:
   kernel_init: str = field("orthogonal", choices=("orthogonal", "lecun_uniform"))
   distribution: str = field(
     "gaussian",
-    choices=("gaussian", "gaussian_raw", "tanh_normal"),
+    choices=distributions.NAMES,
     doc="gaussian: clipped normal, free state-independent log-std; gaussian_raw: the same, the env gets "
     "the unclipped action (Baselines; an action cost sees it); "
     "tanh_normal: tanh-squashed normal, scale softplus(net) + 0.001 (Brax)",

@@ -6,6 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import envs
 from envs.thrower import Thrower
 from mjx_starts import snapshot
 
@@ -159,8 +160,6 @@ def test_snapshot_restore_bit_exact(env, fns):
 
 
 def test_thrower_hard_moves_the_goal_away_and_charges_gyms_torque_cost():
-  import envs
-
   easy, hard = envs.make("thrower"), envs.make("thrower_hard")
   assert hard.episode_length == easy.episode_length == 100
   assert hard.ctrl_cost == 2e-3 and easy.ctrl_cost == 1e-3

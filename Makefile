@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $(STAMP)
 
-.PHONY: install train test lint format bench
+.PHONY: install train test lint format bench anchors
 install: $(STAMP)
 
 train: $(STAMP)
@@ -26,3 +26,13 @@ lint: $(STAMP)
 format: $(STAMP)
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
+
+# SB3 reference anchors (benchmarks/anchors/): their own venv, since gymnasium-robotics' Fetch needs mujoco 3.3.7.
+ANCHORS := .venv-anchors
+$(ANCHORS)/.installed: benchmarks/anchors/requirements.txt
+	$(PY) -m venv $(ANCHORS)
+	$(ANCHORS)/bin/pip install -q --upgrade pip
+	$(ANCHORS)/bin/pip install -q -r benchmarks/anchors/requirements.txt
+	touch $(ANCHORS)/.installed
+
+anchors: $(ANCHORS)/.installed

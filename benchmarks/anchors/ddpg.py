@@ -1,0 +1,234 @@
+"""Reference anchor: Stable-Baselines3 DDPG / TD3 on FetchReach, the real one and ours.
+
+Run in ``.venv-anchors`` (``make anchors``; mujoco 3.3.7, gymnasium-robotics 1.4.2, SB3 2.9.2, torch CPU):
+
+  .venv-anchors/bin/python benchmarks/anchors/ddpg.py --env ours --algo ddpg --seeds 0 1 2 --steps 100000 \\
+      --out docs/anchors
+  .venv-anchors/bin/python benchmarks/anchors/ddpg.py --env real --algo ddpg --seeds 0 --dry   # 2,000 steps
+
+Envs:
+- ``real``: Gymnasium-Robotics ``FetchReach-v4`` (sparse reward -1/0, the 7-DoF mocap arm, its own 50-step
+  time limit). Its dict observation is fed as ``[observation (10), desired_goal (3)]`` (13 floats, the
+  goal last as in ours; ``achieved_goal`` is left out: it repeats the gripper position, the first 3 of
+  ``observation``). Starts may be solved (Gym does not resample the goal).
+- ``ours``: ``envs/fetch_reach.py`` replayed on native MuJoCo (``our_fetch_reach.py``; same reset, step,
+  reward, goal rule and observation as the MJX env, tested in ``tests/test_anchor_env.py``).
+
+Agent (the paper's DDPG settings, no HER): actor and critic 3 x 64 (ReLU, SB3's default), Adam 1e-3,
+batch 256, tau 0.01, gamma 0.99, 50 gradient steps every 100 env steps, 1,000 warm-up steps of uniform
+random actions (SB3's ``learning_starts``), Gaussian exploration noise sigma 0.2, replay buffer 1e6;
+observations normalised by running mean/std and clipped to +-5 (``VecNormalize``, rewards not normalised);
+time-limit truncations bootstrap (SB3's ``handle_timeout_termination``). ``--algo td3`` is SB3's TD3 with
+the same settings (twin critics, policy delay 2, target smoothing noise 0.2).
+
+Evaluation: every ``--eval-every`` env steps (and at step 0), ``--eval-episodes`` greedy episodes
+(``deterministic=True``) on a separate env whose normaliser is a copy of the training one; success = the
+env's ``is_success`` at the episode's last step. One process, ``torch.set_num_threads(1)``. One JSON per
+(env, algo, seed) in ``--out`` (``{env}_{algo}_seed{seed}.json``), rewritten after every evaluation:
+the curve (success, return vs env steps and wall-clock), the first step at >= 90 % greedy success, the
+training throughput (env steps/s, evaluation time excluded) and the raw env step rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+import warnings
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+STEP_90 = 0.9
+
+
+def make_env(name: str):
+  """One gymnasium env (Box obs [13], Box action [4], 50-step truncation, ``info['is_success']``)."""
+  import gymnasium as gym
+
+  if name == "ours":
+    from our_fetch_reach import make_gym_env
+
+    return make_gym_env()
+  if name != "real":
+    raise ValueError(f"--env: got {name!r}; allowed: real, ours")
+  with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    import gymnasium_robotics
+
+    gym.register_envs(gymnasium_robotics)
+    env = gym.make("FetchReach-v4")
+
+  class ObsGoal(gym.ObservationWrapper):
+    """``[observation, desired_goal]`` of the dict observation."""
+
+    def __init__(self, env):
+      super().__init__(env)
+      n = env.observation_space["observation"].shape[0] + env.observation_space["desired_goal"].shape[0]
+      self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
+
+    def observation(self, obs):
+      return np.concatenate([obs["observation"], obs["desired_goal"]]).astype(np.float32)
+
+  return ObsGoal(env)
+
+
+def raw_env_rate(name: str, steps: int = 2000) -> float:
+  """Env steps/s of the bare env under uniform random actions (no agent)."""
+  env = make_env(name)
+  env.reset(seed=0)
+  rng = np.random.default_rng(0)
+  t0 = time.perf_counter()
+  for _ in range(steps):
+    _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+    if term or trunc:
+      env.reset()
+  return steps / (time.perf_counter() - t0)
+
+
+def evaluate(model, eval_env, episodes: int) -> tuple[float, float]:
+  """Greedy success rate (``is_success`` at the last step) and mean return over `episodes` episodes."""
+  successes, returns = [], []
+  for _ in range(episodes):
+    obs, done, ret = eval_env.reset(), False, 0.0
+    while not done:
+      action, _ = model.predict(obs, deterministic=True)
+      obs, reward, dones, infos = eval_env.step(action)
+      ret += float(reward[0])
+      done = bool(dones[0])
+    successes.append(float(infos[0]["is_success"]))
+    returns.append(ret)
+  return float(np.mean(successes)), float(np.mean(returns))
+
+
+def run(args, seed: int) -> dict:
+  import gymnasium
+  import stable_baselines3 as sb3
+  import torch
+  from stable_baselines3.common.callbacks import BaseCallback
+  from stable_baselines3.common.noise import NormalActionNoise
+  from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize, sync_envs_normalization
+
+  torch.set_num_threads(1)
+  train_env = VecNormalize(DummyVecEnv([lambda: make_env(args.env)]), norm_obs=True, norm_reward=False, clip_obs=5.0)
+  eval_env = VecNormalize(
+    DummyVecEnv([lambda: make_env(args.env)]), training=False, norm_obs=True, norm_reward=False, clip_obs=5.0
+  )
+  train_env.seed(seed)
+  eval_env.seed(10_000 + seed)
+  algo = {"ddpg": sb3.DDPG, "td3": sb3.TD3}[args.algo]
+  hparams = dict(
+    learning_rate=1e-3,
+    buffer_size=1_000_000,
+    learning_starts=args.learning_starts,
+    batch_size=256,
+    tau=0.01,
+    gamma=0.99,
+    train_freq=(100, "step"),
+    gradient_steps=50,
+    policy_kwargs=dict(net_arch=dict(pi=[64, 64, 64], qf=[64, 64, 64])),
+  )
+  model = algo(
+    "MlpPolicy",
+    train_env,
+    action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+    seed=seed,
+    device="cpu",
+    verbose=0,
+    **hparams,
+  )
+  path = os.path.join(args.out, f"{args.env}_{args.algo}_seed{seed}.json")
+  record = {
+    "env": args.env,
+    "real_env_id": "FetchReach-v4" if args.env == "real" else None,
+    "algo": args.algo,
+    "seed": seed,
+    "steps": args.steps,
+    "eval_every": args.eval_every,
+    "eval_episodes": args.eval_episodes,
+    "hparams": {**hparams, "action_noise_sigma": 0.2, "obs_norm": "VecNormalize clip 5", "her": False},
+    "versions": {
+      "python": platform.python_version(),
+      "stable_baselines3": sb3.__version__,
+      "torch": torch.__version__,
+      "gymnasium": gymnasium.__version__,
+      "mujoco": __import__("mujoco").__version__,
+      "gymnasium_robotics": __import__("importlib.metadata").metadata.version("gymnasium-robotics"),
+      "torch_threads": torch.get_num_threads(),
+      "machine": platform.processor() or platform.machine(),
+    },
+    "evals": [],
+  }
+  t_start = time.perf_counter()
+  eval_time = [0.0]
+
+  def do_eval(step: int):
+    t0 = time.perf_counter()
+    sync_envs_normalization(train_env, eval_env)
+    success, ret = evaluate(model, eval_env, args.eval_episodes)
+    eval_time[0] += time.perf_counter() - t0
+    wall = time.perf_counter() - t_start
+    record["evals"].append(
+      {"step": step, "success": success, "return": ret, "wall_s": wall, "train_wall_s": wall - eval_time[0]}
+    )
+    hit = next((e["step"] for e in record["evals"] if e["success"] >= STEP_90), None)
+    train_s = wall - eval_time[0]
+    record.update(
+      first_step_90=hit,
+      wall_s=wall,
+      train_wall_s=train_s,
+      train_steps_per_s=step / train_s if step else None,
+    )
+    with open(path, "w") as f:
+      json.dump(record, f, indent=1)
+    print(
+      f"[{args.env} {args.algo} seed {seed}] step {step:>7}  greedy success {success:.2f}  return {ret:7.2f}  "
+      f"wall {wall:7.1f}s  train {step / max(train_s, 1e-9):6.1f} steps/s",
+      flush=True,
+    )
+
+  class EvalEvery(BaseCallback):
+    def _on_step(self) -> bool:
+      if self.num_timesteps % args.eval_every == 0:
+        do_eval(self.num_timesteps)
+      return True
+
+  do_eval(0)
+  model.learn(total_timesteps=args.steps, callback=EvalEvery())
+  if not record["evals"] or record["evals"][-1]["step"] != args.steps:
+    do_eval(args.steps)
+  record["raw_env_steps_per_s"] = raw_env_rate(args.env)
+  with open(path, "w") as f:
+    json.dump(record, f, indent=1)
+  print(f"wrote {path}: first >= 90 % greedy success at {record['first_step_90']}", flush=True)
+  return record
+
+
+def main(argv=None):
+  p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+  p.add_argument("--env", choices=["real", "ours"], required=True)
+  p.add_argument("--algo", choices=["ddpg", "td3"], default="ddpg")
+  p.add_argument("--seeds", type=int, nargs="+", default=[0])
+  p.add_argument("--steps", type=int, default=100_000)
+  p.add_argument("--eval-every", type=int, default=10_000)
+  p.add_argument("--eval-episodes", type=int, default=20)
+  p.add_argument("--learning-starts", type=int, default=1000)
+  p.add_argument("--out", default="docs/anchors")
+  p.add_argument("--dry", action="store_true", help="2,000 steps, evaluation every 1,000 (5 episodes), to /tmp")
+  args = p.parse_args(argv)
+  if args.dry:
+    args.steps, args.eval_every, args.eval_episodes = 2000, 1000, 5
+    if args.out == "docs/anchors":
+      args.out = "/tmp/anchors_dry"
+  os.makedirs(args.out, exist_ok=True)
+  for seed in args.seeds:
+    run(args, seed)
+
+
+if __name__ == "__main__":
+  main()

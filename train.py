@@ -30,7 +30,7 @@ def main(argv=None):
     import jax
 
     jax.distributed.initialize()
-  from mjx_starts import config, runner
+  from mjx_starts import checkpoint, config, runner
 
   try:
     cfg = config.load(args.config, tuple(args.overrides))
@@ -42,6 +42,8 @@ def main(argv=None):
     )
   except runner.NonFiniteError as e:
     parser.exit(3, f"stopped: {e}\n")
+  except checkpoint.CheckpointError as e:
+    parser.exit(5, f"resume: {e}\n")
   print(f"done in {wall:.0f} s: {folder}/metrics.jsonl, {folder}/curves.png")
 
 

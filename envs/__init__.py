@@ -2,11 +2,17 @@
 
 `make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
 as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
+Importing `envs` sets the XLA:CPU flags when JAX has not started yet (see `mjx_starts.runtime`), so
+vmapped MJX is fast from a user's own script too.
 """
 
 from __future__ import annotations
 
 import importlib
+
+from mjx_starts import runtime as _runtime
+
+_runtime.apply_on_import()
 
 # name -> (module, class, time limit T, constructor kwargs)
 _REGISTRY = {

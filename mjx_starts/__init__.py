@@ -1,4 +1,16 @@
 """mjx_starts: prioritized starting states for RL over batched MuJoCo MJX (Tavakoli et al.).
 
 Import the pieces you need: ``from mjx_starts import sum_tree, buffers, snapshot, restarts``.
+Importing the package sets the XLA:CPU flags when JAX has not started yet (see `mjx_starts.runtime`).
 """
+
+from importlib import metadata as _metadata
+
+from mjx_starts import runtime as _runtime
+
+_runtime.apply_on_import()
+
+try:
+  __version__ = _metadata.version("mjx_starts")
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+  __version__ = "unknown"

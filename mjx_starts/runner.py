@@ -6,7 +6,9 @@ and `curves.png` (mean with a standard-error band across seeds, one line per rat
 
 The sweep axis is seeds x ratios, flattened, and every compiled chunk covers all of it (`jax.vmap`).
 Host work happens only between chunks. A NaN or Inf in any metric stops the run after its chunk with
-a message naming the metric and the step; the last good checkpoint stays untouched.
+a message naming the metric and the step; the last good checkpoint stays untouched. A resume restores
+the newest intact checkpoint (an unreadable one is moved aside, and said so on stderr); one of another
+structure raises `checkpoint.IncompatibleCheckpoint` (see `mjx_starts.checkpoint`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import dataclasses
 import functools
 import json
 import os
+import sys
 import time
 from typing import Optional
 
@@ -146,7 +149,7 @@ def run(
   metrics_path = os.path.join(folder, "metrics.jsonl")
   if resume and checkpoint.steps(ckpt_dir):
     shardings = jax.tree.map(lambda x: x.sharding, state)
-    state, start = checkpoint.restore(ckpt_dir, state)
+    state, start = checkpoint.restore(ckpt_dir, state, log=lambda line: print(f"resume: {line}", file=sys.stderr))
     state = jax.tree.map(jax.device_put, state, shardings)
     _truncate_metrics(metrics_path, start)
   elif os.path.exists(metrics_path):

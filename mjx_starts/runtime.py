@@ -19,6 +19,11 @@ anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.
 
 A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. Both flags only affect the
 CPU backend, so they are set on GPU machines too (where JAX's CPU client still exists).
+
+Importing `mjx_starts` or `envs` applies the flags too (`apply_on_import`), so a user's own script is
+fast without calling anything, as long as it imports them before its first JAX computation; if JAX's
+backend has already started without them, it warns once, naming the flags and the fix. Set
+``MJX_STARTS_NO_XLA_FLAGS=1`` to leave ``XLA_FLAGS`` alone on import (`configure()` still sets them).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import contextlib
 import io
 import os
 import sys
+import warnings
 
 CPU_FLAGS = {
   "xla_cpu_use_fusion_emitters": "false",
@@ -50,9 +56,91 @@ def configure(extra: dict | None = None) -> str:
   Returns the flags in force. XLA reads them once per process, when JAX creates its first backend;
   after that a change has no effect.
   """
+  if backend_started():
+    warn_if_missing()
   os.environ["XLA_FLAGS"] = xla_flags(os.environ.get("XLA_FLAGS", ""), extra)
   _import_mjx_quietly()
   return os.environ["XLA_FLAGS"]
+
+
+OPT_OUT = "MJX_STARTS_NO_XLA_FLAGS"
+
+
+def apply_on_import() -> None:
+  """What importing `mjx_starts` or `envs` does: set our CPU flags in ``XLA_FLAGS`` (beside the user's
+  own, as `configure` does) while JAX's backend has not started, else `warn_if_missing`. Nothing when
+  ``MJX_STARTS_NO_XLA_FLAGS`` is set. Imports neither JAX nor MJX."""
+  if os.environ.get(OPT_OUT):
+    return
+  if backend_started():
+    warn_if_missing()
+  else:
+    os.environ["XLA_FLAGS"] = xla_flags(os.environ.get("XLA_FLAGS", ""))
+
+
+def backend_started() -> bool:
+  """Whether JAX has created its backends in this process (after which XLA ignores ``XLA_FLAGS``)."""
+  bridge = sys.modules.get("jax._src.xla_bridge")
+  if bridge is None:  # JAX not imported yet
+    return False
+  started = getattr(bridge, "backends_are_initialized", None)
+  return started() if started is not None else bool(getattr(bridge, "_backends", None))
+
+
+def missing_flags(flags: str | None = None) -> list[str]:
+  """Our CPU flags (``--name=value``) that `flags` (default: ``XLA_FLAGS``) does not name."""
+  named = {
+    f.lstrip("-").split("=", 1)[0] for f in (os.environ.get("XLA_FLAGS", "") if flags is None else flags).split()
+  }
+  return [f"--{n}={v}" for n, v in CPU_FLAGS.items() if n not in named]
+
+
+_warned = False
+
+
+def warn_if_missing() -> None:
+  """Warn, once per process, when JAX's CPU backend runs without our flags (too late to set them)."""
+  global _warned
+  missing = missing_flags()
+  if _warned or not missing or not _cpu_in_use():
+    return
+  _warned = True
+  flags = " ".join(missing)
+  warnings.warn(
+    f"mjx_starts: JAX's backend started before `import mjx_starts` / `import envs`, and XLA_FLAGS lacks "
+    f"{flags}; XLA reads XLA_FLAGS only when its backend starts, so in this process vmapped MJX on the CPU "
+    "can compile for many minutes (fusion emitters) or deadlock on few cores (scheduler). Fix: import envs "
+    "or mjx_starts (or call mjx_starts.runtime.configure()) before your first JAX computation, or start "
+    f"Python with XLA_FLAGS='{xla_flags(os.environ.get('XLA_FLAGS', ''))}'.",
+    RuntimeWarning,
+    stacklevel=_caller_level(),
+  )
+
+
+def _caller_level() -> int:
+  """`warnings.warn`'s stacklevel of the first frame outside `mjx_starts` and `envs` (the user's import),
+  counted as `warnings` counts: importlib's frames are skipped."""
+  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  ours = (os.path.join(root, "mjx_starts") + os.sep, os.path.join(root, "envs") + os.sep)
+  frame, level = sys._getframe(1), 1
+  while frame.f_back is not None:
+    frame = frame.f_back
+    name = frame.f_code.co_filename
+    if "importlib" in name and "_bootstrap" in name:
+      continue
+    level += 1
+    if not name.startswith(ours):
+      break
+  return level
+
+
+def _cpu_in_use() -> bool:
+  try:
+    import jax
+
+    return jax.default_backend() == "cpu"
+  except Exception:  # a backend that failed to start: the warning is the safer side
+    return True
 
 
 # MJX's optional Warp backend (GPU-only, not used here) prints these two lines when Warp is not

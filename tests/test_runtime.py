@@ -1,0 +1,99 @@
+"""Importing `envs` or `mjx_starts` sets the XLA:CPU flags (mjx_starts/runtime.py), so a user's own script
+is fast without calling `configure()`; too late, it warns once. Each case runs in a fresh interpreter
+without the suite's XLA_FLAGS."""
+
+import json
+import os
+import subprocess
+import sys
+
+from mjx_starts import runtime
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# The issue's script, as a user writes it: no configure(), FetchReach vmapped under jit.
+OWN_SCRIPT = r"""
+import json, os, time
+t0 = time.time()
+import jax
+import envs
+
+env = envs.make("fetch_reach")
+keys = jax.random.split(jax.random.PRNGKey(0), 64)
+state = jax.jit(jax.vmap(env.reset))(keys)
+step = jax.jit(jax.vmap(env.step))
+action = jax.numpy.zeros((64, env.action_size))
+for _ in range(20):
+  state = step(state, action)
+jax.block_until_ready(state.obs)
+print(json.dumps({"seconds": time.time() - t0, "XLA_FLAGS": os.environ.get("XLA_FLAGS")}))
+"""
+
+
+def _python(code: str, timeout: float = 300, **env) -> subprocess.CompletedProcess:
+  base = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", runtime.OPT_OUT)}
+  return subprocess.run(
+    [sys.executable, "-c", code],
+    env={**base, "JAX_PLATFORMS": "cpu", **env},
+    cwd=ROOT,
+    capture_output=True,
+    text=True,
+    timeout=timeout,
+  )
+
+
+def test_own_script_is_fast_without_configure():
+  """The flags come from `import envs` alone. With them this takes ~15-30 s on 2 cores (without
+  them, the issue's 256-env version ran past 600 s)."""
+  out = _python(OWN_SCRIPT)
+  assert out.returncode == 0, out.stderr
+  result = json.loads(out.stdout.strip().splitlines()[-1])
+  for name, value in runtime.CPU_FLAGS.items():
+    assert f"--{name}={value}" in result["XLA_FLAGS"].split()
+  assert result["seconds"] < 120, result
+
+
+def test_warns_once_when_jax_started_before_the_import():
+  code = r"""
+import json, os, warnings
+import jax
+jax.numpy.zeros(1).block_until_ready()  # the backend starts here, before our import
+with warnings.catch_warnings(record=True) as caught:
+  warnings.simplefilter("always")
+  import envs
+  import mjx_starts
+  from mjx_starts import runtime
+  runtime.apply_on_import()
+print(json.dumps({"warnings": [(w.category.__name__, str(w.message), w.filename) for w in caught],
+                  "XLA_FLAGS": os.environ.get("XLA_FLAGS")}))
+"""
+  out = _python(code, timeout=120)
+  assert out.returncode == 0, out.stderr
+  result = json.loads(out.stdout.strip().splitlines()[-1])
+  ours = [w for w in result["warnings"] if w[1].startswith("mjx_starts:")]
+  assert len(ours) == 1, result
+  category, message, filename = ours[0]
+  assert category == "RuntimeWarning"
+  assert "--xla_cpu_use_fusion_emitters=false" in message and "configure()" in message
+  assert filename == "<string>"  # points at the user's import, not at our package
+  assert result["XLA_FLAGS"] is None  # too late to matter in this process: left unset, not pretended
+
+
+def test_import_keeps_the_users_flags_and_can_be_switched_off():
+  code = "import os, json, mjx_starts; print(json.dumps(os.environ.get('XLA_FLAGS')))"
+  mine = "--xla_cpu_use_fusion_emitters=true --xla_force_host_platform_device_count=2"
+  out = _python(code, timeout=60, XLA_FLAGS=mine)
+  assert out.returncode == 0, out.stderr
+  assert json.loads(out.stdout).split() == mine.split() + ["--xla_cpu_enable_concurrency_optimized_scheduler=false"]
+  out = _python(code, timeout=60, **{runtime.OPT_OUT: "1"})
+  assert json.loads(out.stdout) is None
+  out = _python("import sys, mjx_starts; print('jax' in sys.modules)", timeout=60)
+  assert out.stdout.strip() == "False"  # importing the package stays cheap: no JAX until a module needs it
+
+
+def test_missing_flags():
+  assert runtime.missing_flags("") == [f"--{n}={v}" for n, v in runtime.CPU_FLAGS.items()]
+  assert runtime.missing_flags(runtime.xla_flags()) == []
+  assert runtime.missing_flags("--xla_cpu_use_fusion_emitters=true") == [
+    "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+  ]

@@ -63,7 +63,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def run_case(flags: str, program: str, idle: float, limit: float, stacks: bool) -> tuple[str, float]:
-  env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
+  env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu", MJX_STARTS_NO_XLA_FLAGS="1")
   proc = subprocess.Popen(
     [sys.executable, "-c", CHILD, program], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
   )

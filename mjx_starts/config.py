@@ -98,7 +98,16 @@ class PPO:
 
 @dataclasses.dataclass(frozen=True)
 class DDPG:
-  """DDPG hyperparameters (paper 5.1; OpenAI Baselines' DDPG where the paper is silent)."""
+  """DDPG hyperparameters (paper 5.1; OpenAI Baselines' DDPG where the paper is silent).
+
+  The defaults of the exploration and conditioning fields below are what made DDPG learn the sparse
+  FetchReach, measured against Stable-Baselines3 (README, "DDPG"; `benchmarks/README.md`, "DDPG
+  ablation"): Gaussian action noise after a uniform-random warm-up, PyTorch's fan-in initialisation,
+  no layer norm, observations clipped to +-5, and Baselines' HER action penalty. OpenAI Baselines'
+  DDPG as the paper ran it is ``exploration: param, layer_norm: both, kernel_init: glorot_uniform,
+  out_init: uniform, critic_l2: 0.01, obs_std_floor: 0.1, time_limit: terminal, action_l2: 0,
+  warmup_random: false`` (it did not learn FetchReach here in 64k steps, 0/3 seeds).
+  """
 
   num_envs: int = field(1, low=1)
   steps_per_update: int = field(1, low=1, doc="env steps per env between gradient steps")
@@ -116,6 +125,30 @@ class DDPG:
   adaption_coef: float = field(1.01, low=1.0)
   adapt_every: int = field(50, low=1, doc="updates between noise-scale adaptions")
   normalize_obs: bool = field(True)
+  exploration: str = field(
+    "gaussian", choices=("gaussian", "param"), doc="Gaussian action noise, or adaptive parameter noise (Baselines)"
+  )
+  action_noise_std: float = field(0.2, low=0.0, doc="std of the Gaussian action noise (exploration: gaussian)")
+  warmup_random: bool = field(True, doc="act uniformly at random for the first warmup_steps (as SB3)")
+  layer_norm: str = field("none", choices=("none", "actor", "both"), doc="layer norm in the hidden layers of")
+  out_init: str = field(
+    "default",
+    choices=("default", "uniform"),
+    doc="output layers: as kernel_init (orthogonal: gain 0.01 actor, 1 critic), or U(+-3e-3)",
+  )
+  kernel_init: str = field(
+    "fan_in_uniform",
+    choices=("fan_in_uniform", "orthogonal", "glorot_uniform"),
+    doc="hidden layers: orthogonal gain sqrt 2, PyTorch's default (SB3), or TensorFlow's (Baselines)",
+  )
+  critic_action_layer: int = field(1, low=0, high=1, doc="the action enters the critic at layer 1 (paper) or 0 (SB3)")
+  action_l2: float = field(1.0, low=0.0, doc="actor loss + action_l2 * mean(mu^2) (Baselines' HER: 1.0)")
+  critic_l2: float = field(0.0, low=0.0, doc="L2 penalty on the critic's hidden kernels (Baselines: 1e-2)")
+  obs_clip: float = field(5.0, above=0.0, doc="normalised observations clipped to +-obs_clip")
+  obs_std_floor: float = field(0.0, low=0.0, doc="0: std sqrt(var + 1e-8); > 0: max(std, floor) (Baselines 0.1)")
+  time_limit: str = field(
+    "bootstrap", choices=("bootstrap", "terminal"), doc="at a truncation: bootstrap from s', or cut as terminal"
+  )
 
   def __post_init__(self):
     schema.check(self, "ddpg")

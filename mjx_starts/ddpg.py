@@ -89,12 +89,13 @@ def make(cfg: Config, env) -> DDPG:
   d = cfg.ddpg
   n_envs = d.num_envs
   restarter, buffer = restarts.make(cfg.starts, env, n_envs)
-  actor = Actor(d.hidden, env.action_size)
-  critic = Critic(d.hidden)
+  actor = Actor(d.hidden, env.action_size, d.layer_norm != "none", d.out_init, d.kernel_init)
+  critic = Critic(d.hidden, d.layer_norm == "both", d.out_init, d.kernel_init, d.critic_action_layer)
   actor_optim, critic_optim = optax.adam(d.actor_lr), optax.adam(d.critic_lr)
   replay = buffers.flat(d.replay_capacity)
   steps_per_iter = n_envs * d.steps_per_update
-  obs_norm = normalize.make(d.normalize_obs)
+  obs_norm = normalize.make(d.normalize_obs, d.obs_clip, d.obs_std_floor)
+  param_noise = d.exploration == "param"
   norm = obs_norm.apply
 
   def act(params, stats, obs):
@@ -127,12 +128,30 @@ def make(cfg: Config, env) -> DDPG:
     q_next = critic.apply(target["critic"], next_obs, actor.apply(target["actor"], next_obs))
     return reward + d.gamma * (1.0 - terminated) * q_next
 
+  def critic_l2(critic_params):
+    """0.5 * sum of squares of the critic's hidden kernels (not the output layer, not biases), as
+    Baselines' `critic_l2_reg`."""
+    out_layer = f"Dense_{len(d.hidden) - d.critic_action_layer}"
+    total = 0.0
+    for path, w in jax.tree_util.tree_flatten_with_path(critic_params)[0]:
+      names = [str(getattr(k, "key", k)) for k in path]
+      if names[-1] == "kernel" and not ("MLP_0" in names and out_layer in names):
+        total = total + 0.5 * jnp.sum(jnp.square(w))
+    return total
+
   def critic_loss(critic_params, obs, action, y):
     q = critic.apply(critic_params, obs, action)
-    return jnp.mean(jnp.square(q - y)), q
+    loss = jnp.mean(jnp.square(q - y))
+    if d.critic_l2 > 0:
+      loss = loss + d.critic_l2 * critic_l2(critic_params)
+    return loss, q
 
   def actor_loss(actor_params, critic_params, obs):
-    return -jnp.mean(critic.apply(critic_params, obs, actor.apply(actor_params, obs)))
+    mu = actor.apply(actor_params, obs)
+    loss = -jnp.mean(critic.apply(critic_params, obs, mu))
+    if d.action_l2 > 0:  # Baselines' HER DDPG: keeps the actor off tanh's saturated ends
+      loss = loss + d.action_l2 * jnp.mean(jnp.square(mu))
+    return loss, mu
 
   def polyak(target, online):
     """target <- polyak * target + (1 - polyak) * online."""
@@ -171,7 +190,7 @@ def make(cfg: Config, env) -> DDPG:
     obs, next_obs = norm(ts.obs_stats, batch["obs"]), norm(ts.obs_stats, batch["next_obs"])
     y = jax.lax.stop_gradient(td_target(ts.target, batch["reward"], batch["terminated"], next_obs))
     (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(ts.params["critic"], obs, batch["action"], y)
-    a_loss, a_grads = jax.value_and_grad(actor_loss)(ts.params["actor"], ts.params["critic"], obs)
+    (a_loss, mu), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(ts.params["actor"], ts.params["critic"], obs)
     c_upd, critic_opt = critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
     a_upd, actor_opt = actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
     params = {
@@ -179,9 +198,14 @@ def make(cfg: Config, env) -> DDPG:
       "critic": optax.apply_updates(ts.params["critic"], c_upd),
     }
 
-    adapt = ts.updates % d.adapt_every == 0
+    adapt = (ts.updates % d.adapt_every == 0) & param_noise
     measure = lambda: action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
-    dist = measure() if i is None else jax.lax.cond(i % d.adapt_every == 0, measure, lambda: ts.noise_distance)
+    if not param_noise:  # Gaussian action noise: no perturbation to measure
+      dist = ts.noise_distance
+    elif i is None:
+      dist = measure()
+    else:
+      dist = jax.lax.cond(i % d.adapt_every == 0, measure, lambda: ts.noise_distance)
     new = dict(
       params=params,
       target=polyak(ts.target, params),
@@ -194,7 +218,10 @@ def make(cfg: Config, env) -> DDPG:
     active = (ts.steps >= d.warmup_steps) & (replay.size(ts.replay) >= d.batch_size)
     old = {k: getattr(ts, k) for k in LEARNER}
     new = jax.tree.map(lambda n, o: jnp.where(active, n, o), new, old)
-    return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q.mean(), "active": active.astype(jnp.float32)}
+    info = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q.mean(), "active": active.astype(jnp.float32)}
+    # How saturated the actor is on the replay batch: mean |mu(s)| and the share of |mu| > 0.99.
+    info.update(action_abs_mean=jnp.abs(mu).mean(), action_saturated=(jnp.abs(mu) > 0.99).mean())
+    return new, info
 
   def learn(ts: TrainState, key):
     """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile.
@@ -212,26 +239,47 @@ def make(cfg: Config, env) -> DDPG:
     learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, xs)
     return ts.replace(**learner), info
 
-  # --- one iteration: rollout with perturbed actors, replay insert, updates ----------------------
+  # --- one iteration: rollout with the exploring actors, replay insert, updates -------------------
+  def explorer(ts: TrainState, key):
+    """``act(obs, key) -> (action, {})`` of this iteration's rollout: per-env perturbed actors
+    (parameter noise, drawn once per iteration) or the actor plus clipped Gaussian action noise; with
+    `warmup_random`, uniform actions while fewer than `warmup_steps` steps have passed."""
+    stats = ts.obs_stats
+    if param_noise:
+      noisy = jax.vmap(lambda k: perturb(ts.params["actor"], k, ts.noise_scale))(jax.random.split(key, n_envs))
+      policy = lambda obs, k: jax.vmap(actor.apply)(noisy, norm(stats, obs))
+    else:
+
+      def policy(obs, k):
+        mu = actor.apply(ts.params["actor"], norm(stats, obs))
+        return jnp.clip(mu + d.action_noise_std * jax.random.normal(k, mu.shape, mu.dtype), -1.0, 1.0)
+
+    if not d.warmup_random:
+      return lambda obs, k: (policy(obs, k), {})
+    random = ts.steps < d.warmup_steps
+
+    def act(obs, k):
+      k_pol, k_uni = jax.random.split(k)
+      uniform = jax.random.uniform(k_uni, (obs.shape[0], env.action_size), obs.dtype, -1.0, 1.0)
+      return jnp.where(random, uniform, policy(obs, k_pol)), {}
+
+    return act
+
   def iteration(ts: TrainState, _):
     key, k_noise, k_roll, k_upd = jax.random.split(ts.key, 4)
     stats = ts.obs_stats
-    noisy = jax.vmap(lambda k: perturb(ts.params["actor"], k, ts.noise_scale))(jax.random.split(k_noise, n_envs))
-
-    def act_noisy(obs, _):
-      return jax.vmap(actor.apply)(noisy, norm(stats, obs)), {}
-
     rs, buf, steps, tr = rollout.collect(
-      restarter, act_noisy, ts.restarts, ts.start_buffer, ts.steps, ts.ratio, k_roll, d.steps_per_update
+      restarter, explorer(ts, k_noise), ts.restarts, ts.start_buffer, ts.steps, ts.ratio, k_roll, d.steps_per_update
     )
+    # The bootstrap is cut at terminations, and with `time_limit: terminal` at truncations too.
+    cut = tr["terminated"] if d.time_limit == "bootstrap" else jnp.maximum(tr["terminated"], tr["truncated"])
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
-    delta = td_target(ts.target, tr["reward"], tr["terminated"], next_obs) - critic.apply(
-      ts.params["critic"], obs, tr["action"]
-    )
+    delta = td_target(ts.target, tr["reward"], cut, next_obs) - critic.apply(ts.params["critic"], obs, tr["action"])
     buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
-    items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs", "terminated")}
+    items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs")}
+    items["terminated"] = flat(cut)
     stats = obs_norm.update(stats, tr["obs"])
     ts = ts.replace(replay=replay.add(ts.replay, items), obs_stats=stats, restarts=rs, start_buffer=buf, steps=steps)
     ts, info = learn(ts, k_upd)

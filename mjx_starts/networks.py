@@ -10,7 +10,16 @@ import jax
 import jax.numpy as jnp
 
 ACTIVATIONS = ("tanh", "swish", "relu")
-KERNEL_INITS = ("orthogonal", "lecun_uniform")
+KERNEL_INITS = ("orthogonal", "lecun_uniform", "fan_in_uniform", "glorot_uniform")
+
+
+def symmetric_uniform(limit: float):
+  """Kernel initialiser U(-limit, limit) (Lillicrap et al. 2016's output layers: limit 3e-3)."""
+
+  def init(key, shape, dtype=jnp.float32):
+    return jax.random.uniform(key, shape, dtype, -limit, limit)
+
+  return init
 
 
 def orthogonal(scale: float = 1.0):
@@ -49,7 +58,10 @@ class MLP(nn.Module):
 
   `kernel_init` ``orthogonal``: orthogonal weights, gain sqrt(2) in the hidden layers and `out_scale`
   in the output layer (Baselines); ``lecun_uniform``: LeCun-uniform everywhere (Brax), `out_scale`
-  unused.
+  unused; ``fan_in_uniform``: weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in)) everywhere (PyTorch's
+  `nn.Linear` default, so Stable-Baselines3's networks); ``glorot_uniform``: Glorot-uniform weights, zero
+  biases everywhere (TensorFlow's `dense` default, so OpenAI Baselines' DDPG). `out_uniform` (> 0): the output kernel
+  U(-out_uniform, out_uniform) instead, whatever `kernel_init` says.
   """
 
   hidden: Sequence[int]
@@ -58,20 +70,36 @@ class MLP(nn.Module):
   layer_norm: bool = False
   out_scale: float = 1.0
   kernel_init: str = "orthogonal"
+  out_uniform: float = 0.0
 
   @nn.compact
   def __call__(self, x):
     act = getattr(nn, self.activation)
-    if self.kernel_init == "orthogonal":
-      hidden_init, out_init = orthogonal(math.sqrt(2.0)), orthogonal(self.out_scale)
+    if self.kernel_init == "fan_in_uniform":
+      dense = lambda n, x, out=False: fan_in_dense(n, x, self.out_uniform if out else 0.0)
     else:
-      hidden_init = out_init = nn.initializers.lecun_uniform()
+      if self.kernel_init == "orthogonal":
+        hidden_init, out_init = orthogonal(math.sqrt(2.0)), orthogonal(self.out_scale)
+      elif self.kernel_init == "glorot_uniform":
+        hidden_init = out_init = nn.initializers.glorot_uniform()
+      else:
+        hidden_init = out_init = nn.initializers.lecun_uniform()
+      if self.out_uniform > 0:
+        out_init = symmetric_uniform(self.out_uniform)
+      dense = lambda n, x, out=False: nn.Dense(n, kernel_init=out_init if out else hidden_init)(x)
     for h in self.hidden:
-      x = nn.Dense(h, kernel_init=hidden_init)(x)
+      x = dense(h, x)
       if self.layer_norm:
         x = nn.LayerNorm()(x)
       x = act(x)
-    return nn.Dense(self.out, kernel_init=out_init)(x)
+    return dense(self.out, x, out=True)
+
+
+def fan_in_dense(n: int, x, kernel_limit: float = 0.0):
+  """`nn.Dense(n)(x)` (called inside a compact module) with weights and biases U(+-1/sqrt(fan_in))
+  (PyTorch's default), or the kernel U(+-kernel_limit) when that is > 0."""
+  limit = 1.0 / math.sqrt(x.shape[-1])
+  return nn.Dense(n, kernel_init=symmetric_uniform(kernel_limit or limit), bias_init=symmetric_uniform(limit))(x)
 
 
 class GaussianPolicy(nn.Module):
@@ -123,23 +151,53 @@ class Value(nn.Module):
 
 
 class Actor(nn.Module):
-  """DDPG actor: tanh-bounded actions; layer norm so parameter noise perturbs it evenly (Plappert 2018)."""
+  """DDPG actor: tanh-bounded actions, ReLU hidden layers.
+
+  `layer_norm` (default on) so parameter noise perturbs it evenly (Plappert et al. 2018). Output
+  layer: orthogonal with gain 0.01 (`out_init="default"`) or U(-3e-3, 3e-3) (``"uniform"``,
+  Lillicrap et al. 2016 and Baselines).
+  """
 
   hidden: Sequence[int]
   action_size: int
+  layer_norm: bool = True
+  out_init: str = "default"
+  kernel_init: str = "orthogonal"
 
   @nn.compact
   def __call__(self, obs):
-    return jnp.tanh(MLP(self.hidden, self.action_size, activation="relu", layer_norm=True, out_scale=0.01)(obs))
+    uniform = 3e-3 if self.out_init == "uniform" else 0.0
+    mlp = MLP(self.hidden, self.action_size, "relu", self.layer_norm, 0.01, self.kernel_init, uniform)
+    return jnp.tanh(mlp(obs))
 
 
 class Critic(nn.Module):
-  """DDPG critic: the action enters at the second hidden layer (paper 5.1)."""
+  """DDPG critic: the action enters at the second hidden layer (paper 5.1).
+
+  `layer_norm` on every hidden layer (Baselines with parameter noise); output layer orthogonal with
+  gain 1 (``"default"``: initial Q std ~0.5 on normalised inputs) or U(-3e-3, 3e-3) (``"uniform"``:
+  Q ~0 at the start, so the actor does not begin by following a random dQ/da).
+  """
 
   hidden: Sequence[int]
+  layer_norm: bool = False
+  out_init: str = "default"
+  kernel_init: str = "orthogonal"
+  action_layer: int = 1
 
   @nn.compact
   def __call__(self, obs, action):
-    x = nn.relu(nn.Dense(self.hidden[0])(obs))
-    x = jnp.concatenate([x, action], axis=-1)
-    return MLP(self.hidden[1:], 1, activation="relu")(x)[..., 0]
+    uniform = 3e-3 if self.out_init == "uniform" else 0.0
+    if self.action_layer == 0:  # with the observation at the input (Stable-Baselines3's critic)
+      mlp = MLP(self.hidden, 1, "relu", self.layer_norm, 1.0, self.kernel_init, uniform)
+      return mlp(jnp.concatenate([obs, action], axis=-1))[..., 0]
+    if self.kernel_init == "fan_in_uniform":
+      x = fan_in_dense(self.hidden[0], obs)
+    elif self.kernel_init == "glorot_uniform":
+      x = nn.Dense(self.hidden[0], kernel_init=nn.initializers.glorot_uniform())(obs)
+    else:
+      x = nn.Dense(self.hidden[0])(obs)
+    if self.layer_norm:
+      x = nn.LayerNorm()(x)
+    x = jnp.concatenate([nn.relu(x), action], axis=-1)
+    return MLP(self.hidden[1:], 1, "relu", self.layer_norm, 1.0, self.kernel_init, uniform)(x)[..., 0]

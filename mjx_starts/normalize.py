@@ -34,10 +34,14 @@ def update(stats: Stats, x: jax.Array) -> Stats:
   return Stats(mean=new_mean, var=m2 / total, count=total)
 
 
-def apply(stats: Stats, x: jax.Array, enabled: bool = True) -> jax.Array:
+def apply(stats: Stats, x: jax.Array, enabled: bool = True, clip: float = CLIP, std_floor: float = 0.0) -> jax.Array:
+  """``clip((x - mean) / std, -clip, clip)`` with ``std = sqrt(var + 1e-8)``, or, given `std_floor`
+  > 0, ``std = max(sqrt(var), std_floor)`` (Baselines' DDPG: floor 0.1, clip 5); `x` unchanged when
+  not `enabled`."""
   if not enabled:
     return x
-  return jnp.clip((x - stats.mean) / jnp.sqrt(stats.var + 1e-8), -CLIP, CLIP)
+  std = jnp.maximum(jnp.sqrt(stats.var), std_floor) if std_floor > 0 else jnp.sqrt(stats.var + 1e-8)
+  return jnp.clip((x - stats.mean) / std, -clip, clip)
 
 
 class Normalizer(NamedTuple):
@@ -47,12 +51,13 @@ class Normalizer(NamedTuple):
   update: Callable[[Stats, jax.Array], Stats]
 
 
-def make(enabled: bool) -> Normalizer:
-  """``apply(stats, obs)``: normalised and clipped obs, or obs as given when not ``enabled``;
-  ``update(stats, x)``: `update`, or the statistics unchanged when not ``enabled``."""
+def make(enabled: bool, clip: float = CLIP, std_floor: float = 0.0) -> Normalizer:
+  """``apply(stats, obs)``: normalised and clipped obs (`apply`'s `clip`, `std_floor`), or obs as
+  given when not ``enabled``; ``update(stats, x)``: `update`, or the statistics unchanged when not
+  ``enabled``."""
 
   def apply_bound(stats: Stats, obs: jax.Array) -> jax.Array:
-    return apply(stats, obs, enabled)
+    return apply(stats, obs, enabled, clip, std_floor)
 
   def update_bound(stats: Stats, x: jax.Array) -> Stats:
     return update(stats, x) if enabled else stats

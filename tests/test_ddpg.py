@@ -24,9 +24,21 @@ TINY = (
 )
 
 
+# The DDPG before the SB3-style defaults (adaptive parameter noise on a layer-normed, orthogonally
+# initialised actor): what the parameter-noise tests and the pinned run of test_loop exercise.
+PARAM_NOISE = (
+  "ddpg.exploration=param",
+  "ddpg.warmup_random=false",
+  "ddpg.layer_norm=actor",
+  "ddpg.kernel_init=orthogonal",
+  "ddpg.action_l2=0",
+  "ddpg.obs_clip=10",
+)
+
+
 @pytest.fixture(scope="module")
 def algo():
-  cfg = config.load(None, TINY)
+  cfg = config.load(None, TINY + PARAM_NOISE)
   return ddpg.make(cfg, envs.make(cfg.env))
 
 
@@ -162,7 +174,6 @@ def test_tiny_run_improves_its_greedy_return():
   assert ret[-1] > -24 and ret[-1] > ret[0] + 3, ret
   assert int(ts.updates) > 0 and np.all(np.asarray(m["active"])[1:] == 1.0)
   assert np.all(np.isfinite(np.asarray(m["critic_loss"])))
-  assert float(m["noise_scale"][-1]) < 0.2  # the initial perturbation moves actions by far more than 0.2
 
 
 def test_vmapped_seeds_equal_single_runs():
@@ -214,7 +225,7 @@ def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
     "starts.horizon=4",
     "starts.capacity=64",
     "starts.prioritized=true",
-  )
+  ) + PARAM_NOISE
   resumed = config.load(None, base + ("name=resumed",))
   runner.run(resumed, str(tmp_path), max_chunks=2, progress=False)
   runner.run(resumed, str(tmp_path), resume=True, max_chunks=2, progress=False)
@@ -224,3 +235,89 @@ def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
   assert rows["resumed"] == rows["straight"]
   assert sum(r["priority_refreshes"] for r in rows["straight"]) > 0  # first-step TD errors written back
   assert rows["straight"][-1]["noise_scale"] != rows["straight"][0]["noise_scale"]
+
+
+# --- Baselines' conditioning as settings -----------------------------------------------------------
+def test_output_init_sets_the_initial_q_and_action_scale():
+  """`out_init: uniform` (Lillicrap's +-3e-3) starts Q and mu near 0; the orthogonal default gives Q std ~0.5."""
+  obs = jax.random.normal(jax.random.PRNGKey(0), (1024, 13))
+  act = jax.random.uniform(jax.random.PRNGKey(1), (1024, 4), minval=-1.0, maxval=1.0)
+  q_std, mu_abs = {}, {}
+  for init in ("default", "uniform"):
+    stds, mus = [], []
+    for seed in range(4):
+      critic, actor = ddpg.Critic((64, 64, 64), out_init=init), ddpg.Actor((64, 64, 64), 4, out_init=init)
+      stds.append(float(jnp.std(critic.apply(critic.init(jax.random.PRNGKey(seed), obs, act), obs, act))))
+      mus.append(float(jnp.abs(actor.apply(actor.init(jax.random.PRNGKey(seed), obs), obs)).mean()))
+    q_std[init], mu_abs[init] = np.mean(stds), np.mean(mus)
+  assert q_std["default"] > 0.2 and q_std["uniform"] < 0.02, q_std
+  assert mu_abs["uniform"] < 0.01, mu_abs
+
+
+def test_layer_norm_setting_places_layer_norms():
+  obs, act = jnp.zeros((1, 6)), jnp.zeros((1, 2))
+  for where, in_actor, in_critic in (("none", 0, 0), ("actor", 3, 0), ("both", 3, 3)):
+    cfg = config.load(None, TINY + (f"ddpg.layer_norm={where}",))
+    a = ddpg.Actor(cfg.ddpg.hidden, 2, layer_norm=where != "none").init(jax.random.PRNGKey(0), obs)
+    c = ddpg.Critic(cfg.ddpg.hidden, layer_norm=where == "both").init(jax.random.PRNGKey(0), obs, act)
+    count = lambda p: sum(
+      "LayerNorm" in jax.tree_util.keystr(k) and "scale" in jax.tree_util.keystr(k)
+      for k, _ in jax.tree_util.tree_flatten_with_path(p)[0]
+    )
+    assert (count(a), count(c)) == (in_actor, in_critic), where
+
+
+def test_time_limit_terminal_cuts_the_bootstrap_at_truncations_and_bootstrap_does_not():
+  """Replay `terminated` flags: every finished episode under `terminal`, only terminations under
+  `bootstrap` (PointMass truncates at 50 steps and terminates when it leaves the arena)."""
+  counts = {}
+  for mode in ("bootstrap", "terminal"):
+    cfg = config.load(None, TINY + (f"ddpg.time_limit={mode}", "ddpg.steps_per_update=100", "ddpg.updates_per_step=1"))
+    algo = ddpg.make(cfg, envs.make(cfg.env))
+    ts, m = jax.jit(algo.iterate)(algo.init(jax.random.PRNGKey(0)))
+    flags = np.asarray(ts.replay.items["terminated"])[: int(ts.replay.count)]
+    episodes = float(np.sum(m["train_episodes"]))
+    counts[mode] = (flags.sum(), episodes)
+  term, episodes = counts["terminal"]
+  assert episodes >= 8 and term == episodes, counts  # every episode end is cut
+  boot, episodes_b = counts["bootstrap"]
+  assert episodes_b == episodes and boot < episodes, counts  # truncations bootstrap
+
+
+def test_gaussian_exploration_is_clipped_mean_plus_noise_and_uniform_in_warmup():
+  """The rollout's actions: uniform in [-1, 1] during a `warmup_random` warm-up, then mu(s) + N(0, 0.2^2)
+  clipped; the noise scale is not adapted."""
+  extra = (
+    "ddpg.exploration=gaussian",
+    "ddpg.warmup_random=true",
+    "ddpg.warmup_steps=400",
+    "ddpg.steps_per_update=100",
+    "ddpg.updates_per_step=1",
+  )
+  cfg = config.load(None, TINY + extra)
+  algo = ddpg.make(cfg, envs.make(cfg.env))
+  ts0 = algo.init(jax.random.PRNGKey(0))
+  ts1, _ = jax.jit(algo.iterate)(ts0)  # iterations at 0, 400, ... steps: the first is all warm-up
+  acts = np.asarray(ts1.replay.items["action"])
+  warm, after = acts[:400], acts[400 : int(ts1.replay.count)]
+  assert np.abs(warm).max() <= 1.0 and np.std(warm) == pytest.approx(1 / np.sqrt(3), rel=0.05)
+  assert np.abs(warm).mean() > 0.45  # uniform, not mu(s) (~0 at the start) plus noise
+  assert 0.1 < np.std(after) < 0.35 and np.abs(after).max() <= 1.0
+  assert float(ts1.noise_scale) == pytest.approx(0.2)
+
+
+def test_fetch_reach_learns_with_the_paper_config_and_not_with_the_earlier_parameter_noise():
+  """The Figure 2 DDPG config reaches >= 60 % greedy success on FetchReach within 24k steps in both
+  seeds; the earlier DDPG (Baselines' parameter noise on an orthogonal, layer-normed actor) reaches
+  none (0/3 seeds learned it in 88k steps, benchmarks/README.md "DDPG ablation")."""
+  import os
+
+  path = os.path.join(os.path.dirname(__file__), "..", "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
+  keys = jnp.stack([jax.random.PRNGKey(1), jax.random.PRNGKey(2)])
+  best = {}
+  for name, extra in (("paper", ()), ("earlier", PARAM_NOISE)):
+    cfg = config.load(path, ("total_steps=24000", "eval.episodes=10") + extra)
+    algo = ddpg.make(cfg, envs.make(cfg.env))
+    _, m = jax.jit(jax.vmap(algo.train))(keys)
+    best[name] = np.asarray(m["eval_success"]).max(axis=1)
+  assert np.all(best["paper"] >= 0.6) and np.all(best["earlier"] <= 0.2), best

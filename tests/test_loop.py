@@ -78,10 +78,21 @@ DDPG_EPISODIC = (
   "starts.num_sub=2",
   "starts.min_fill=1",
 )
+# The DDPG as the pin was taken (before the SB3-style defaults): parameter noise, orthogonal, layer-normed actor.
+DDPG_PARAM_NOISE = DDPG_EPISODIC + (
+  "ddpg.exploration=param",
+  "ddpg.warmup_random=false",
+  "ddpg.layer_norm=actor",
+  "ddpg.kernel_init=orthogonal",
+  "ddpg.action_l2=0",
+  "ddpg.obs_clip=10",
+)
 
 
 # Fields renamed since the pins were taken: digested under their pinned names, in the pinned order.
 PINNED_NAMES = {"start_buffer": "buffer"}
+# Diagnostic metrics added since the pins were taken (they change no other value): left out of the digest.
+ADDED_METRICS = ("action_abs_mean", "action_saturated")
 
 
 def _pinned_leaves(tree):
@@ -110,7 +121,7 @@ def _run(agent, overrides):
   got = {
     "eval_return": np.asarray(metrics["eval_return"]).tolist(),
     "steps": np.asarray(metrics["steps"]).tolist(),
-    "metrics": _digest(metrics),
+    "metrics": _digest({k: v for k, v in metrics.items() if k not in ADDED_METRICS}),
     "state": _digest(ts),
   }
   if os.environ.get("PIN_PRINT"):
@@ -151,7 +162,7 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
     ),
     (
       ddpg,
-      DDPG_EPISODIC,
+      DDPG_PARAM_NOISE,
       {
         "eval_return": [-27.156951904296875, -42.628623962402344],
         "steps": [400, 800],

@@ -48,8 +48,17 @@ def test_paper_settings():
     "ddpg",
     5,
     2000,
-    1,
+    10,
     ppo.ratios,
+  )
+  # The conditioning that learns FetchReach (README "DDPG"), not Baselines' parameter noise.
+  d = ddpg.ddpg
+  assert (d.exploration, d.warmup_random, d.kernel_init, d.critic_action_layer, d.action_l2) == (
+    "gaussian",
+    True,
+    "fan_in_uniform",
+    1,
+    1.0,
   )
   assert config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_baseline.yaml")).starts.buffer == "none"
   thr = config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml"))

@@ -1,18 +1,27 @@
 # Paper Figure 2 right (FetchReach, DDPG, 5 seeds): baseline, no start buffer.
-# DDPG as paper 5.1: 3x64 nets, Polyak 0.99, lr 1e-3, batch 256, adaptive parameter noise (Baselines).
-# 10 envs x 50 steps per iteration (the perturbation is resampled each iteration, about once per
-# 50-step episode), 250 gradient steps per iteration: 0.5 updates per env step, as Baselines' DDPG
-# (100 rollout steps, 50 train steps per cycle). 10 envs make the 10/20/40/60 % slot ratios exact.
-# Total steps: the paper does not print Figure 2's axis; 200k steps (4,000 episodes) is our choice.
-# Evaluation: one greedy episode every 2,000 steps (paper), 100 points. Replay capacity = the whole run.
+# DDPG as paper 5.1: 3x64 nets (the action enters the critic at its second layer), Polyak 0.99, lr 1e-3,
+# batch 256, gamma 0.99, observation normalisation; 10 envs x 50 steps per iteration, 250 gradient steps
+# per iteration: 0.5 updates per env step, as Baselines' DDPG (100 rollout steps, 50 train steps per
+# cycle). 10 envs make the 10/20/40/60 % slot ratios exact.
+# Exploration and conditioning: NOT Baselines' adaptive parameter noise, which did not learn this task
+# here (0/3 seeds at 90 % in 88k steps; with all of Baselines' conditioning 0/3 in 64k), but what a
+# measurement against Stable-Baselines3 found (README "DDPG", benchmarks/README.md "DDPG ablation"):
+# Gaussian action noise 0.2 after 1,000 uniform-random steps, PyTorch's fan-in initialisation, no layer
+# norm, observations clipped to +-5, and Baselines' HER action penalty 1.0 (keeps the actor off tanh's
+# saturated ends, where the failing seeds got stuck). Time limits bootstrap (partial-episode bootstrapping).
+# Total steps: the paper does not print Figure 2's axis; 100k steps (the baseline reached 90 % greedy
+# success at 12k-52k steps in 6 seeds). Evaluation: 10 greedy episodes every 2,000 steps (the paper: one;
+# 10 resolve steps-to-90 % per seed). Replay capacity = the whole run.
 name: fig2_fetch_reach_ddpg_baseline
 env: fetch_reach
 agent: ddpg
-total_steps: 200000
+total_steps: 100000
 num_seeds: 5
-checkpoint_every: 10             # evaluations between checkpoints (every 10 % of the run)
-eval: {every: 2000, episodes: 1}
-ddpg: {num_envs: 10, steps_per_update: 50, updates_per_step: 250, batch_size: 256, replay_capacity: 200000,
+checkpoint_every: 10             # evaluations between checkpoints (every 20 % of the run)
+eval: {every: 2000, episodes: 10}
+ddpg: {num_envs: 10, steps_per_update: 50, updates_per_step: 250, batch_size: 256, replay_capacity: 100000,
        warmup_steps: 1000, actor_lr: 0.001, critic_lr: 0.001, gamma: 0.99, polyak: 0.99,
-       param_noise_std: 0.2, desired_action_std: 0.2, adaption_coef: 1.01, adapt_every: 50}
+       exploration: gaussian, action_noise_std: 0.2, warmup_random: true, layer_norm: none,
+       kernel_init: fan_in_uniform, out_init: default, critic_action_layer: 1, action_l2: 1.0, critic_l2: 0.0,
+       obs_clip: 5.0, obs_std_floor: 0.0, time_limit: bootstrap}
 starts: {buffer: none}

@@ -1,0 +1,128 @@
+"""DDPG throughput on the CPU: ours (one vmapped program over all seeds) beside Stable-Baselines3's.
+
+Ours: the Figure 2 DDPG config (FetchReach, 10 envs x 50 steps, 250 gradient steps of batch 256 per
+iteration: 0.5 gradient steps per env step), `--seeds` seeds vmapped in one program; one chunk of
+`--iters` iterations timed after a warm-up (`mjx_starts.timing.median_seconds`, with updates active
+and the replay filled). The same program with 1 gradient step per iteration gives the rollout's share;
+the difference is the gradient steps' cost. Reported: env steps/s and gradient steps/s for the whole
+machine and per seed.
+
+SB3 (`--sb3`, needs `make anchors`): `benchmarks/anchors/ddpg.py` on our FetchReach through native
+MuJoCo, one process per core (`--sb3-procs`, default: the cores), 1 torch thread each, the same
+replay ratio and batch; its training env steps/s (evaluation excluded) per process, summed.
+
+  python benchmarks/ddpg_speed.py [--seeds 5] [--iters 8] [--repeats 3] [--sb3] [--json out.json]
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+from mjx_starts import runtime
+
+runtime.configure()
+
+import jax
+
+import envs
+from mjx_starts import config, ddpg, timing
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONFIG = os.path.join(ROOT, "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
+
+
+def ours(seeds: int, iters: int, repeats: int, overrides=()) -> dict:
+  """Seconds per env step and per gradient step of one vmapped program of `seeds` runs."""
+  out = {}
+  for upd in (None, 1):
+    extra = [f"eval.every={iters * 500}", *overrides] + ([f"ddpg.updates_per_step={upd}"] if upd else [])
+    cfg = config.load(CONFIG, extra)
+    algo = ddpg.make(cfg, envs.make(cfg.env))
+    ts = jax.jit(jax.vmap(algo.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
+    ts = ts.replace(steps=ts.steps + cfg.ddpg.warmup_steps)  # updates active from the first iteration
+    it = jax.jit(jax.vmap(algo.iterate))
+    ts = jax.block_until_ready(it(ts)[0])  # compile, and fill the replay with one chunk
+    seconds = timing.median_seconds(it, lambda: (ts,), repeats)
+    env_steps = seeds * algo.steps_per_iter * algo.iters_per_chunk
+    grad_steps = seeds * cfg.ddpg.updates_per_step * algo.iters_per_chunk
+    out["rollout_only" if upd else "full"] = {"seconds": seconds, "env_steps": env_steps, "grad_steps": grad_steps}
+  full, roll = out["full"], out["rollout_only"]
+  rollout_s = roll["seconds"] * full["env_steps"] / roll["env_steps"]
+  return {
+    "seeds": seeds,
+    "env_steps_per_s": full["env_steps"] / full["seconds"],
+    "env_steps_per_s_per_seed": full["env_steps"] / full["seconds"] / seeds,
+    "grad_steps_per_s": full["grad_steps"] / full["seconds"],
+    "rollout_share": min(1.0, rollout_s / full["seconds"]),
+    "raw": out,
+  }
+
+
+def sb3(procs: int, steps: int) -> dict:
+  """SB3 DDPG, `procs` processes at once, each `steps` training steps; their steps/s summed."""
+  py = os.path.join(ROOT, ".venv-anchors", "bin", "python")
+  if not os.path.exists(py):
+    raise SystemExit("--sb3 needs the anchors environment: make anchors")
+  tmp = tempfile.mkdtemp()
+  cmd = lambda s: [
+    py,
+    os.path.join(ROOT, "benchmarks", "anchors", "ddpg.py"),
+    "--env",
+    "ours",
+    "--algo",
+    "ddpg",
+    "--seeds",
+    str(s),
+    "--steps",
+    str(steps),
+    "--eval-every",
+    str(steps),
+    "--out",
+    tmp,
+  ]
+  running = [subprocess.Popen(cmd(s), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for s in range(procs)]
+  for p in running:
+    p.wait()
+  rates = []
+  for name in sorted(os.listdir(tmp)):
+    rates.append(json.load(open(os.path.join(tmp, name)))["train_steps_per_s"])
+  return {"procs": procs, "steps": steps, "per_process": rates, "env_steps_per_s": sum(rates)}
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser.add_argument("--seeds", type=int, default=5)
+  parser.add_argument("--iters", type=int, default=8, help="iterations (500 env steps each) per timed call")
+  parser.add_argument("--repeats", type=int, default=3)
+  parser.add_argument("--sb3", action="store_true", help="also time SB3 DDPG (needs make anchors)")
+  parser.add_argument("--sb3-procs", type=int, default=os.cpu_count())
+  parser.add_argument("--sb3-steps", type=int, default=6000)
+  parser.add_argument("--json", default=None)
+  parser.add_argument("overrides", nargs="*", help="config overrides for ours, e.g. ddpg.exploration=gaussian")
+  args = parser.parse_args()
+  result = {"machine": f"{os.cpu_count()} cores, jax {jax.__version__}, {jax.devices()[0].device_kind}"}
+  result["ours"] = ours(args.seeds, args.iters, args.repeats, args.overrides)
+  o = result["ours"]
+  print(
+    f"ours: {args.seeds} seeds, {o['env_steps_per_s']:.0f} env steps/s whole machine "
+    f"({o['env_steps_per_s_per_seed']:.0f} per seed), {o['grad_steps_per_s']:.0f} gradient steps/s, "
+    f"rollout {100 * o['rollout_share']:.0f} % of the time"
+  )
+  if args.sb3:
+    result["sb3"] = sb3(args.sb3_procs, args.sb3_steps)
+    s = result["sb3"]
+    print(
+      f"sb3: {s['procs']} processes, {s['env_steps_per_s']:.0f} env steps/s whole machine "
+      f"(per process {', '.join(f'{r:.0f}' for r in s['per_process'])}); ours / sb3 = "
+      f"{o['env_steps_per_s'] / s['env_steps_per_s']:.1f}"
+    )
+  if args.json:
+    with open(args.json, "w") as f:
+      json.dump(result, f, indent=1)
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -22,6 +22,7 @@ errors zeroed), td_lambda (Brax's advantage), adam_eps (1e-8), clip_eps (0.3). J
   python benchmarks/learning.py --preset gpu --only brax --seeds 1 --json brax.json  # halfcheetah, 8.5 M steps
   python benchmarks/learning.py --preset gpu --only ours --seeds 1 --json ours.json
   python benchmarks/learning.py --merge brax.json ours.json --png curves.png
+  ... --final-eval  # also evaluate each seed's final policy both ways (mode and sampled actions)
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
-from mjx_starts import config, ppo, timing  # noqa: E402
+from mjx_starts import config, evaluate, ppo, timing  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -171,15 +172,36 @@ def variant_config(h: Preset, variant: str, deterministic_eval: bool):
   return config.load(path, base + tuple(extra))
 
 
-def run_ours(h: Preset, variant: str, seeds: int, deterministic_eval: bool) -> dict:
+def final_key(seed: int):
+  """The key of the final evaluations (`--final-eval`), the same for ours and Brax's."""
+  return jax.random.PRNGKey(10_000 + seed)
+
+
+def run_ours(h: Preset, variant: str, seeds: int, deterministic_eval: bool, final_eval: bool = False) -> dict:
   cfg = variant_config(h, variant, deterministic_eval)
   env = envs.make(cfg.env)
   env.episode_length = h.episode_length
   algo = ppo.make(cfg, env)
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
-  wall, (_, m) = timing.wall_seconds(lambda: jax.jit(jax.vmap(algo.train))(keys))
+  wall, (ts, m) = timing.wall_seconds(lambda: jax.jit(jax.vmap(algo.train))(keys))
   m = jax.tree.map(np.asarray, m)
+  extra = {}
+  if final_eval:
+    final_keys = jnp.stack([final_key(s) for s in range(seeds)])
+    extra["final_eval"] = {
+      mode: np.asarray(
+        jax.jit(
+          jax.vmap(
+            lambda s, k, det=det: evaluate.evaluate(
+              env, lambda o, kk: algo.act(s.params, s.obs_stats, o, kk, det), k, h.num_eval_envs
+            )["eval_return"]
+          )
+        )(ts, final_keys)
+      ).tolist()
+      for mode, det in (("deterministic", True), ("stochastic", False))
+    }
   return {
+    **extra,
     "steps": m["steps"][0].tolist(),
     "returns": m["eval_return"].T.tolist(),
     "wall_s": wall,
@@ -189,20 +211,21 @@ def run_ours(h: Preset, variant: str, seeds: int, deterministic_eval: bool) -> d
   }
 
 
-def run_brax(h: Preset, seeds: int, deterministic_eval: bool) -> dict:
+def run_brax(h: Preset, seeds: int, deterministic_eval: bool, final_eval: bool = False) -> dict:
   if not hasattr(jax, "device_put_replicated"):  # removed from JAX; Brax PPO still calls it
     jax.device_put_replicated = lambda x, devices: jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x)
   from brax import envs as brax_envs
+  from brax.training import acting
   from brax.training.agents.ppo import networks as brax_networks, train as brax_train
 
   env = brax_envs.get_environment(h.env, backend="mjx")
   factory = functools.partial(
     brax_networks.make_ppo_networks, policy_hidden_layer_sizes=h.policy_hidden, value_hidden_layer_sizes=h.value_hidden
   )
-  curves, walls, steps = [], [], []
+  curves, walls, steps, finals = [], [], [], {"deterministic": [], "stochastic": []}
   for seed in range(seeds):
     points = []
-    wall, _ = timing.wall_seconds(
+    wall, (make_policy, params, _) = timing.wall_seconds(
       lambda: brax_train.train(
         environment=env,
         num_timesteps=h.num_timesteps,
@@ -231,10 +254,23 @@ def run_brax(h: Preset, seeds: int, deterministic_eval: bool) -> dict:
       )
     )
     walls.append(wall)
+    if final_eval:  # Brax's own evaluator (as its train builds it) on the final parameters, both ways
+      eval_env = brax_envs.training.wrap(env, episode_length=h.episode_length, action_repeat=1)
+      for mode, det in (("deterministic", True), ("stochastic", False)):
+        evaluator = acting.Evaluator(
+          eval_env,
+          functools.partial(make_policy, deterministic=det),
+          num_eval_envs=h.num_eval_envs,
+          episode_length=h.episode_length,
+          action_repeat=1,
+          key=final_key(seed),
+        )
+        finals[mode].append(float(evaluator.run_evaluation(params, {})["eval/episode_reward"]))
     steps = [s for s, _ in points]
     curves.append([r for _, r in points])
     print(f"  brax seed {seed}: {walls[-1]:.0f} s, " + ", ".join(f"{s:,}: {r:.1f}" for s, r in points), flush=True)
   return {
+    **({"final_eval": finals} if final_eval else {}),
     "steps": steps,
     "returns": np.asarray(curves).T.tolist(),
     "wall_s": float(np.sum(walls)),
@@ -246,6 +282,12 @@ def summary(run: dict) -> tuple[np.ndarray, np.ndarray]:
   r = np.asarray(run["returns"])  # [points, seeds]
   se = r.std(1, ddof=1) / np.sqrt(r.shape[1]) if r.shape[1] > 1 else np.zeros(len(r))
   return r.mean(1), se
+
+
+def final_line(run: dict) -> str:
+  if "final_eval" not in run:
+    return ""
+  return "; final policy: " + ", ".join(f"{k} {np.mean(v):.1f}" for k, v in run["final_eval"].items())
 
 
 def table(runs: dict) -> str:
@@ -290,6 +332,11 @@ def main():
   ap.add_argument("--steps", type=int, default=None, help="override the preset's num_timesteps")
   ap.add_argument("--evals", type=int, default=None, help="override the preset's num_evals (step 0 included)")
   ap.add_argument("--stochastic-eval", action="store_true", help="evaluate sampled actions (default: the mode)")
+  ap.add_argument(
+    "--final-eval",
+    action="store_true",
+    help="after training, evaluate each seed's final policy both deterministically and stochastically",
+  )
   ap.add_argument("--json", default=None)
   ap.add_argument("--png", default=None)
   ap.add_argument(
@@ -335,16 +382,17 @@ def main():
   )
   runs = {}
   if args.only != "ours":
-    runs["brax"] = run_brax(h, args.seeds, det)
-    print(f"brax: {runs['brax']['wall_s']:.0f} s", flush=True)
+    runs["brax"] = run_brax(h, args.seeds, det, args.final_eval)
+    print(f"brax: {runs['brax']['wall_s']:.0f} s" + final_line(runs["brax"]), flush=True)
   if args.only != "brax":
     for v in variants:
-      runs[v] = run_ours(h, v, args.seeds, det)
+      runs[v] = run_ours(h, v, args.seeds, det, args.final_eval)
       mean, se = summary(runs[v])
       print(
         f"{v}: {runs[v]['wall_s']:.0f} s; "
         + ", ".join(f"{s:,}: {m:.1f} ± {e:.1f}" for s, m, e in zip(runs[v]["steps"], mean, se))
-        + f"; policy scale {np.round(runs[v]['policy_scale'], 3).tolist()}",
+        + f"; policy scale {np.round(runs[v]['policy_scale'], 3).tolist()}"
+        + final_line(runs[v]),
         flush=True,
       )
   print(table(runs))

@@ -11,6 +11,7 @@ random steps (a) or of one chunk's iterations without its evaluation (b, c); d: 
 `training/sps` of its training epochs after the first (which compiles), their median.
 
   python benchmarks/throughput.py [--parts abc|d] [--envs 2048] [--steps 8500000] [--repeats 3]
+                                 [--eval-episodes N]  # b, c, d: evaluation episodes (default 128)
 """
 
 import argparse
@@ -48,7 +49,7 @@ def raw(env, n, repeats, steps=1000):
   return n * steps / timing.median_seconds(run, lambda: (state, next(keys)), repeats)
 
 
-def ours(n, steps, buffer: bool, batch: int, repeats: int):
+def ours(n, steps, buffer: bool, batch: int, repeats: int, eval_episodes=None):
   unroll = UNROLL * batch * MINIBATCHES // n  # Brax collects batch*minibatches sequences of UNROLL steps
   per_iter = n * unroll
   iters = -(-steps // (3 * per_iter))
@@ -66,6 +67,7 @@ def ours(n, steps, buffer: bool, batch: int, repeats: int):
       f"total_steps={3 * iters * per_iter}",
       # with a buffer, the ratio nearest 0.1 that n env slots realise exactly (205/2048 at 2048 envs)
       *((f"starts.ratio={round(0.1 * n) / n!r}",) if buffer else ()),
+      *((f"eval.episodes={eval_episodes}",) if eval_episodes else ()),
     ),
   )
   env = envs.make(cfg.env)
@@ -84,7 +86,7 @@ def ours(n, steps, buffer: bool, batch: int, repeats: int):
   return {"sps": sps, "wall": wall, "steps": int(m["steps"]), "eval_return": float(m["eval_return"])}
 
 
-def brax_ppo(n, steps, batch: int):
+def brax_ppo(n, steps, batch: int, eval_episodes=None):
   if not hasattr(jax, "device_put_replicated"):  # removed from JAX; Brax PPO still calls it
     jax.device_put_replicated = lambda x, devices: jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x)
   from brax import envs as brax_envs
@@ -116,6 +118,7 @@ def brax_ppo(n, steps, batch: int):
       batch_size=batch,
       seed=0,
       progress_fn=progress,
+      **({"num_eval_envs": eval_episodes} if eval_episodes else {}),
     )
   )
   # Brax times each training epoch itself; the first one compiles, as our warm-up call does.
@@ -136,6 +139,7 @@ def main():
   ap.add_argument("--json", default=None)
   ap.add_argument("--batch", type=int, default=BATCH, help="Brax batch_size (smaller only for a CPU smoke test)")
   ap.add_argument("--repeats", type=int, default=3, help="timed calls per steps/s measurement (the median)")
+  ap.add_argument("--eval-episodes", type=int, default=None, help="b, c, d: evaluation episodes (default 128)")
   args = ap.parse_args()
   env = envs.make("halfcheetah")
   res = {"device": str(jax.devices()[0].device_kind), "envs": args.envs}
@@ -143,13 +147,17 @@ def main():
     res["a_raw_sps"] = raw(env, args.envs, args.repeats)
     print(f"(a) raw env steps/s: {res['a_raw_sps']:,.0f}", flush=True)
   if "b" in args.parts:
-    res["b"] = ours(args.envs, args.steps, buffer=False, batch=args.batch, repeats=args.repeats)
+    res["b"] = ours(
+      args.envs, args.steps, buffer=False, batch=args.batch, repeats=args.repeats, eval_episodes=args.eval_episodes
+    )
     print("(b) ours, no buffer:", res["b"], flush=True)
   if "c" in args.parts:
-    res["c"] = ours(args.envs, args.steps, buffer=True, batch=args.batch, repeats=args.repeats)
+    res["c"] = ours(
+      args.envs, args.steps, buffer=True, batch=args.batch, repeats=args.repeats, eval_episodes=args.eval_episodes
+    )
     print("(c) ours, flat prioritized, ratio 0.1:", res["c"], flush=True)
   if "d" in args.parts:
-    res["d"] = brax_ppo(args.envs, args.steps, args.batch)
+    res["d"] = brax_ppo(args.envs, args.steps, args.batch, args.eval_episodes)
     print("(d) brax PPO:", res["d"], flush=True)
   if "b" in res and "d" in res:
     print(

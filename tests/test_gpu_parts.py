@@ -158,16 +158,18 @@ def test_tarball_leaves_out_checkpoints_cuts_metrics_when_large_and_carries_in(t
     row = json.loads(tar.extractfile("fig3/fig3_thrower_ppo_baseline/metrics.jsonl").readline())
   assert "noise" not in row and row["eval_any_success"] == 0.0
 
-  # A cold machine: the carried tarball brings both arms back (without checkpoints) and the cache.
+  # A cold machine: the carried tarball brings back the complete arm (without checkpoints) and the cache;
+  # the incomplete one would start over, so it is not taken.
   cold = tmp_path / "cold"
   state = tmp_path / "state"
   state.mkdir()
   os.replace(tgz, state / "fig3.tgz")
   taken = parts.carry_in(str(state), "fig3", str(cold))
-  assert len(taken) == 2
+  assert len(taken) == 1 and taken[0].startswith("fig3_thrower_ppo_baseline")
   assert parts.last_chunk(str(cold / "fig3" / "fig3_thrower_ppo_baseline" / "metrics.jsonl")) == 3
+  assert not (cold / "fig3" / "fig3_thrower_ppo_episodic").exists()
   assert (cold / "fig3" / "jax_cache" / "prog-1").exists()
-  # A warm machine that is further along keeps its own folder (and its checkpoint).
+  # A warm machine keeps what it holds as far (its checkpoint too) and gains the complete arm.
   warm = tmp_path / "warm"
   _family(warm, "fig3_thrower_ppo_episodic", 2)
   parts.carry_in(str(state), "fig3", str(warm))

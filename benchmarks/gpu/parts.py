@@ -273,9 +273,10 @@ def last_chunk(metrics_path: str) -> int:
 
 
 def carry_in(state: str, family: str, work: str) -> list:
-  """Restore run folders of `family` from tarballs an earlier call returned (`<state>/*.tgz`, carried in):
-  a run folder (one holding metrics.jsonl) replaces the local one when it has more chunks. Folders that
-  only the warm machine still holds (with their checkpoints) are kept when they are as far."""
+  """Restore the complete run folders of `family` from tarballs an earlier call returned (`<state>/*.tgz`,
+  carried in): one whose reproduce.json has all its chunks replaces the local one when that has fewer.
+  An incomplete one is not taken (the tarball has no checkpoint, so it would start over anyway); a folder
+  the warm machine still holds, with its checkpoint, stays."""
   taken = []
   for tgz in sorted(glob.glob(os.path.join(state, "*.tgz"))):
     with tempfile.TemporaryDirectory() as tmp:
@@ -300,6 +301,9 @@ def carry_in(state: str, family: str, work: str) -> list:
         if rel.split(os.sep)[0] in ("logs", "figure", CACHE):
           continue
         local = os.path.join(work, family, rel)
+        rec = read_json(os.path.join(os.path.dirname(metrics), "reproduce.json"), {})
+        if not rec.get("num_chunks") or last_chunk(metrics) < rec["num_chunks"]:
+          continue
         if last_chunk(metrics) > last_chunk(os.path.join(local, "metrics.jsonl")):
           shutil.rmtree(local, ignore_errors=True)
           shutil.copytree(os.path.dirname(metrics), local)

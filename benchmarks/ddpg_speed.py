@@ -11,7 +11,11 @@ SB3 (`--sb3`, needs `make anchors`): `benchmarks/anchors/ddpg.py` on our FetchRe
 MuJoCo, one process per core (`--sb3-procs`, default: the cores), 1 torch thread each, the same
 replay ratio and batch; its training env steps/s (evaluation excluded) per process, summed.
 
-  python benchmarks/ddpg_speed.py [--seeds 5] [--iters 8] [--repeats 3] [--sb3] [--json out.json]
+`--cpu-devices N`: XLA:CPU runs one program on one core; with N host devices
+(``--xla_force_host_platform_device_count=N``) the seeds are sharded over them, as `train.py` does with
+that flag and ``num_devices=N`` (README, "Several devices"), and N cores work.
+
+  python benchmarks/ddpg_speed.py [--seeds 6] [--iters 8] [--repeats 3] [--cpu-devices 2] [--sb3] [--json out.json]
 """
 
 import argparse
@@ -21,11 +25,24 @@ import subprocess
 import sys
 import tempfile
 
+
+def _cpu_devices() -> int:
+  """`--cpu-devices` read before JAX starts (the flag must be in XLA_FLAGS by then)."""
+  for i, a in enumerate(sys.argv):
+    if a == "--cpu-devices":
+      return int(sys.argv[i + 1])
+    if a.startswith("--cpu-devices="):
+      return int(a.split("=", 1)[1])
+  return 1
+
+
 from mjx_starts import runtime
 
-runtime.configure()
+runtime.configure({"xla_force_host_platform_device_count": str(_cpu_devices())} if _cpu_devices() > 1 else None)
 
 import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 import envs
 from mjx_starts import config, ddpg, timing
@@ -34,8 +51,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
 
 
-def ours(seeds: int, iters: int, repeats: int, overrides=()) -> dict:
-  """Seconds per env step and per gradient step of one vmapped program of `seeds` runs."""
+def ours(seeds: int, iters: int, repeats: int, overrides=(), devices: int = 1) -> dict:
+  """Seconds per env step and per gradient step of one vmapped program of `seeds` runs, sharded over
+  `devices` devices."""
   out = {}
   for upd in (None, 1):
     extra = [f"eval.every={iters * 500}", *overrides] + ([f"ddpg.updates_per_step={upd}"] if upd else [])
@@ -43,6 +61,8 @@ def ours(seeds: int, iters: int, repeats: int, overrides=()) -> dict:
     algo = ddpg.make(cfg, envs.make(cfg.env))
     ts = jax.jit(jax.vmap(algo.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
     ts = ts.replace(steps=ts.steps + cfg.ddpg.warmup_steps)  # updates active from the first iteration
+    if devices > 1:
+      ts = jax.device_put(ts, NamedSharding(Mesh(np.array(jax.devices()[:devices]), ("d",)), P("d")))
     it = jax.jit(jax.vmap(algo.iterate))
     ts = jax.block_until_ready(it(ts)[0])  # compile, and fill the replay with one chunk
     seconds = timing.median_seconds(it, lambda: (ts,), repeats)
@@ -53,6 +73,7 @@ def ours(seeds: int, iters: int, repeats: int, overrides=()) -> dict:
   rollout_s = roll["seconds"] * full["env_steps"] / roll["env_steps"]
   return {
     "seeds": seeds,
+    "devices": devices,
     "env_steps_per_s": full["env_steps"] / full["seconds"],
     "env_steps_per_s_per_seed": full["env_steps"] / full["seconds"] / seeds,
     "grad_steps_per_s": full["grad_steps"] / full["seconds"],
@@ -94,7 +115,8 @@ def sb3(procs: int, steps: int) -> dict:
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-  parser.add_argument("--seeds", type=int, default=5)
+  parser.add_argument("--seeds", type=int, default=6)
+  parser.add_argument("--cpu-devices", type=int, default=1, help="host devices to shard the seeds over")
   parser.add_argument("--iters", type=int, default=8, help="iterations (500 env steps each) per timed call")
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--sb3", action="store_true", help="also time SB3 DDPG (needs make anchors)")
@@ -104,10 +126,12 @@ def main():
   parser.add_argument("overrides", nargs="*", help="config overrides for ours, e.g. ddpg.exploration=gaussian")
   args = parser.parse_args()
   result = {"machine": f"{os.cpu_count()} cores, jax {jax.__version__}, {jax.devices()[0].device_kind}"}
-  result["ours"] = ours(args.seeds, args.iters, args.repeats, args.overrides)
+  if args.seeds % args.cpu_devices:
+    parser.error(f"--seeds {args.seeds} must be a multiple of --cpu-devices {args.cpu_devices}")
+  result["ours"] = ours(args.seeds, args.iters, args.repeats, args.overrides, args.cpu_devices)
   o = result["ours"]
   print(
-    f"ours: {args.seeds} seeds, {o['env_steps_per_s']:.0f} env steps/s whole machine "
+    f"ours: {args.seeds} seeds on {args.cpu_devices} device(s), {o['env_steps_per_s']:.0f} env steps/s whole machine "
     f"({o['env_steps_per_s_per_seed']:.0f} per seed), {o['grad_steps_per_s']:.0f} gradient steps/s, "
     f"rollout {100 * o['rollout_share']:.0f} % of the time"
   )

@@ -16,6 +16,8 @@ substeps of 10 ms per 40 ms env step. The position servo (kp 5000, damping 140, 
 Action ``[4]`` in [−1, 1]: ``a[:3] * 0.05`` m is added to the *current* gripper position to form the
 servo target (clipped to a ±0.25 m workspace, as Gym adds the scaled action to the gripper position
 to set the mocap target); ``a[3]`` opens (+1) or closes (−1) the fingers (no effect on the reward).
+With ``block_gripper=True`` (env ``fetch_reach_blocked``) ``a[3]`` is ignored and the fingers stay open
+as at reset, as Gym's FetchReach blocks its gripper (its gripper action is zeroed).
 
 Observation ``[13]`` (float32): gripper position (3, world frame), gripper velocity (3), finger
 positions (2), finger velocities (2), goal (3).
@@ -54,6 +56,7 @@ class FetchReach(Env):
     target_range: float = 0.15,
     distance_threshold: float = 0.05,
     num_goal_draws: int = 8,
+    block_gripper: bool = False,
   ):
     self.mj_model = mujoco.MjModel.from_xml_path(_XML)
     self.sys = mjx.put_model(self.mj_model)
@@ -62,6 +65,7 @@ class FetchReach(Env):
     self.target_range = target_range
     self.distance_threshold = distance_threshold
     self.num_goal_draws = num_goal_draws
+    self.block_gripper = block_gripper
     self.dt = float(self.mj_model.opt.timestep) * n_substeps
     self._grip_site = self.mj_model.site("grip").id
     self._origin = jnp.asarray(self.mj_model.body("gripper").pos, jnp.float32)
@@ -101,7 +105,8 @@ class FetchReach(Env):
     action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
     target = data.qpos[:3] + self.action_scale * action[:3]
     target = jnp.clip(target, -self._workspace, self._workspace)
-    fingers = jnp.full((2,), self._finger_open * action[3])
+    grip_cmd = jnp.ones((), jnp.float32) if self.block_gripper else action[3]
+    fingers = jnp.full((2,), self._finger_open * grip_cmd)
     data = data.replace(ctrl=jnp.concatenate([target, fingers]))
     data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
     dist = jnp.linalg.norm(data.site_xpos[self._grip_site] - goal).astype(jnp.float32)

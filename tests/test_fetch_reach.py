@@ -113,3 +113,27 @@ def test_snapshot_restore_bit_exact(env, fns):
   _, got = rollout(restored, acts)
   for a, b in zip(ref, got):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_blocked_gripper_ignores_the_finger_action():
+  """`fetch_reach_blocked`: a[3] = +1 and -1 give bit-identical trajectories, the fingers held open;
+  the unblocked env's fingers follow a[3]."""
+  import envs
+
+  outs = {}
+  for name in ("fetch_reach_blocked", "fetch_reach"):
+    e = envs.make(name)
+
+    @jax.jit
+    def run(sign):
+      state = e.reset(jax.random.PRNGKey(0))
+      acts = jax.random.uniform(jax.random.PRNGKey(1), (20, 4), minval=-1.0, maxval=1.0)
+      acts = acts.at[:, 3].set(sign)
+      return jax.lax.scan(lambda s, a: (e.step(s, a), e.step(s, a).obs), state, acts)[1]
+
+    outs[name] = (np.asarray(run(1.0)), np.asarray(run(-1.0)))
+  opened, closed = outs["fetch_reach_blocked"]
+  np.testing.assert_array_equal(opened, closed)
+  assert np.all(opened[:, 6:8] > 0.0)  # finger positions: open, as at reset
+  opened, closed = outs["fetch_reach"]
+  assert np.abs(opened[-1, 6:8] - closed[-1, 6:8]).min() > 1e-3

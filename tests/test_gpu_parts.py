@@ -178,6 +178,36 @@ def test_tarball_leaves_out_checkpoints_cuts_metrics_when_large_and_carries_in(t
   assert parts.last_chunk(str(warm / "fig3" / "fig3_thrower_ppo_baseline" / "metrics.jsonl")) == 3
 
 
+def _arm(folder, seeds, chunks, num_chunks=3):
+  folder.mkdir(parents=True)
+  with open(folder / "metrics.jsonl", "w") as f:
+    for seed in seeds:
+      for c in range(1, chunks + 1):
+        f.write(json.dumps({"chunk": c, "seed": seed, "ratio": 0.0, "steps": 2000 * c, "eval_any_success": 0.5}))
+        f.write("\n")
+  (folder / "reproduce.json").write_text(json.dumps({"wall_s": 10.0, "calls": 1, "chunks": chunks, "num_chunks": 3}))
+
+
+def test_figure_merges_seed_slices_taking_each_run_from_its_furthest_folder(tmp_path):
+  """A whole-arm folder cut short (seeds 0, 1 at chunk 2) and two complete slices (SLICE=0:1, 1:2): each run
+  comes from the folder where it got furthest, never spliced, and the arm counts as complete."""
+  parts = _parts()
+  out = tmp_path / "fig3"
+  arm = "fig3_thrower_ppo_baseline"
+  _arm(out / arm, (0, 1), 2)
+  _arm(out / "slices" / "s0-1" / arm, (0,), 3)
+  _arm(out / "slices" / "s1-2" / arm, (1,), 3)
+  parts.draw("fig3", str(out), dry=True)
+  summary = json.load(open(out / "figure" / "summary.json"))
+  info = summary["arms"][arm]
+  assert info["complete"] and info["runs"] == info["runs_expected"] == 2 and info["chunks"] == 3
+  assert info["wall_s"] == 30.0 and len(info["sources"]) == 3
+  rows = [json.loads(l) for l in open(out / "figure" / arm / "metrics.jsonl")]
+  assert sorted((r["seed"], r["chunk"]) for r in rows) == [(s, c) for s in (0, 1) for c in (1, 2, 3)]
+  assert not summary["arms"]["fig3_thrower_ppo_episodic"]["complete"]
+  assert (out / "figure" / "fig3.md").exists()
+
+
 def test_pack_keeps_at_most_eight_files(tmp_path):
   parts = _parts()
   for i in range(6):

@@ -540,7 +540,7 @@ def _patch_optional_imports():
     from mjx_starts import plots
 
     plots.curves = lambda *a, **k: None
-    print("[drive] matplotlib missing: no curves.png (redraw from metrics.jsonl with --plot-only)", flush=True)
+    print("[drive] matplotlib missing: no curves.png (the figure: `parts.py draw` here, from the tarball)", flush=True)
   try:
     from tensorboardX import SummaryWriter  # noqa: F401
   except Exception as e:  # noqa: BLE001
@@ -563,8 +563,15 @@ def drive(fam: str, out: str, arms: list, stop_at: float, dry: bool, seeds: str 
 
   # Compiled programs kept beside the run folders: a later call on the warm machine (or one that carries
   # the tarball in, when the cache fits in it) skips the compile of each arm.
-  jax.config.update("jax_compilation_cache_dir", os.path.join(out, CACHE))
-  jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+  for option, value in (
+    ("jax_compilation_cache_dir", os.path.join(out, CACHE)),
+    ("jax_persistent_cache_min_compile_time_secs", 1.0),
+    ("jax_persistent_cache_enable_xla_caches", "xla_gpu_per_fusion_autotune_cache_dir"),  # GPU autotuning too
+  ):
+    try:
+      jax.config.update(option, value)
+    except Exception as e:  # noqa: BLE001 - a JAX without the option compiles as before
+      print(f"[drive] jax option {option}: {type(e).__name__}: {e}", flush=True)
 
   _patch_optional_imports()
   overrides = ["checkpoint_every=0"]  # saves only at the deadline (a 3.6 GB state each for Figure 3's episodic arm)
@@ -613,7 +620,7 @@ def drive(fam: str, out: str, arms: list, stop_at: float, dry: bool, seeds: str 
   for name in arms:
     fig = reproduce.Figure(fam, fam, "eval_return", ((fam, (name,)),))  # one arm (`only` matches substrings)
     remaining = stop_at - time.time()
-    if remaining < (20 if dry else 90):
+    if remaining < (20 if dry else 120):  # its compile alone may take that long
       print(f"[drive] {name}: not started, {remaining:.0f} s left", flush=True)
       continue
     timing["interval"] = []

@@ -21,21 +21,14 @@ from mjx_starts import runtime
 
 runtime.configure()
 
-from mjx_starts import config, runner
+from mjx_starts import config, ddpg, runner
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
 
 # What the earlier DDPG ran: Baselines' adaptive parameter noise on a layer-normed, orthogonally
 # initialised actor, nothing else of Baselines' conditioning.
-EARLIER = (
-  "ddpg.exploration=param",
-  "ddpg.warmup_random=false",
-  "ddpg.layer_norm=actor",
-  "ddpg.kernel_init=orthogonal",
-  "ddpg.action_l2=0",
-  "ddpg.obs_clip=10",
-)
+EARLIER = ddpg.PARAM_NOISE_OVERRIDES
 GAUSS = ("ddpg.exploration=gaussian",)
 SB3 = ("ddpg.warmup_random=true", "ddpg.layer_norm=none", "ddpg.obs_clip=5")  # SB3's VecNormalize clip: 5
 VARIANTS = {

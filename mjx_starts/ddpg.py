@@ -81,6 +81,19 @@ class DDPG(NamedTuple):
   num_chunks: int
 
 
+# The DDPG before the SB3-style defaults (adaptive parameter noise on a layer-normed, orthogonally
+# initialised actor, no warm-up, no action penalty), as config overrides: `config.load(path, overrides +
+# PARAM_NOISE_OVERRIDES)`. The tests pin it bit for bit and the ablation starts from it.
+PARAM_NOISE_OVERRIDES = (
+  "ddpg.exploration=param",
+  "ddpg.warmup_random=false",
+  "ddpg.layer_norm=actor",
+  "ddpg.kernel_init=orthogonal",
+  "ddpg.action_l2=0",
+  "ddpg.obs_clip=10",
+)
+
+
 def _is_layer_norm(path) -> bool:
   return any("LayerNorm" in str(getattr(k, "key", k)) for k in path)
 

@@ -24,16 +24,8 @@ TINY = (
 )
 
 
-# The DDPG before the SB3-style defaults (adaptive parameter noise on a layer-normed, orthogonally
-# initialised actor): what the parameter-noise tests and the pinned run of test_loop exercise.
-PARAM_NOISE = (
-  "ddpg.exploration=param",
-  "ddpg.warmup_random=false",
-  "ddpg.layer_norm=actor",
-  "ddpg.kernel_init=orthogonal",
-  "ddpg.action_l2=0",
-  "ddpg.obs_clip=10",
-)
+# The DDPG before the SB3-style defaults: what the parameter-noise tests exercise.
+PARAM_NOISE = ddpg.PARAM_NOISE_OVERRIDES
 
 
 @pytest.fixture(scope="module")

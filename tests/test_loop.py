@@ -79,14 +79,7 @@ DDPG_EPISODIC = (
   "starts.min_fill=1",
 )
 # The DDPG as the pin was taken (before the SB3-style defaults): parameter noise, orthogonal, layer-normed actor.
-DDPG_PARAM_NOISE = DDPG_EPISODIC + (
-  "ddpg.exploration=param",
-  "ddpg.warmup_random=false",
-  "ddpg.layer_norm=actor",
-  "ddpg.kernel_init=orthogonal",
-  "ddpg.action_l2=0",
-  "ddpg.obs_clip=10",
-)
+DDPG_PARAM_NOISE = DDPG_EPISODIC + ddpg.PARAM_NOISE_OVERRIDES
 
 
 # Fields renamed since the pins were taken: digested under their pinned names, in the pinned order.

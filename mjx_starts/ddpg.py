@@ -1,10 +1,15 @@
-"""DDPG with adaptive parameter-space noise and start-state buffers, as one compiled program (paper 5.1).
+"""DDPG with Gaussian or adaptive parameter-space noise and start-state buffers, as one compiled program (paper 5.1).
 
 Deterministic actor-critic (Lillicrap et al. 2016) with the paper's settings: actor and critic 3x64
 (the action enters the critic at its second layer), Polyak 0.99, lr 1e-3 for both, batch 256,
-gamma 0.99, observation normalisation, greedy evaluation. Exploration is adaptive parameter noise
-(Plappert et al. 2018, OpenAI Baselines' settings: initial std 0.2, desired action std 0.2,
-coefficient 1.01, adaption every 50 updates).
+gamma 0.99, observation normalisation, greedy evaluation. Exploration (`exploration`): Gaussian action
+noise of std `action_noise_std`, clipped to [-1, 1], after `warmup_steps` of uniform-random actions
+(`warmup_random`), as Stable-Baselines3; or adaptive parameter noise (Plappert et al. 2018, OpenAI
+Baselines' settings: initial std 0.2, desired action std 0.2, coefficient 1.01, adaption every 50
+updates). The defaults (`config.DDPG`) are the conditioning that learned the sparse FetchReach as fast
+as SB3's DDPG (README, "DDPG"): PyTorch's fan-in initialisation, no layer norm, observations clipped to
++-5 and Baselines' HER action penalty ``action_l2 * mean(mu^2)`` in the actor loss, which keeps the
+actor off tanh's saturated ends (where every failing seed got stuck: the `action_saturated` metric).
 
 The critic's target is ``y = r + gamma * (1 - terminated) * Q'(s', mu'(s'))`` with `s'` the true final
 observation: time limits and buffer horizons are truncations and bootstrap (Pardo et al. 2018); only
@@ -15,19 +20,19 @@ updates, is written back as that state's new priority (`restarts.refresh_priorit
 buffer lives in the restarter and needs nothing from the agent (paper 5.1.1).
 
 **Schedule.** One iteration collects `steps_per_update` steps from each of `num_envs` envs with the
-perturbed actors, adds them to the replay buffer (a uniform `buffers.flat` FIFO on device), then
+exploring actors, adds them to the replay buffer (a uniform `buffers.flat` FIFO on device), then
 takes `updates_per_step` gradient steps once `warmup_steps` training steps have passed and the replay
 holds a batch (masked with `jnp.where`, so a vmapped sweep runs one program). A chunk is
 `iters_per_chunk` iterations and one greedy evaluation from the original starts.
 
-**Parameter noise.** Each env acts with its own perturbed copy of the actor: the current weights plus
-Gaussian noise of the current scale, layer-norm parameters untouched (as Baselines). The perturbation
-is resampled at every iteration, i.e. every `steps_per_update` env steps (Baselines resets it once per
-rollout cycle when it runs several envs, since their episodes end at different times); so
-`steps_per_update` is the length over which exploration stays temporally consistent (set it to the
-order of an episode). Every `adapt_every` updates a fresh perturbation is measured on the update's
-replay batch, ``d = sqrt(mean((mu(s) - mu~(s))^2))``, and the scale is divided by `adaption_coef` when
-``d > desired_action_std``, multiplied otherwise.
+**Parameter noise** (`exploration: param`). Each env acts with its own perturbed copy of the actor: the
+current weights plus Gaussian noise of the current scale, layer-norm parameters untouched (as
+Baselines). The perturbation is resampled at every iteration, i.e. every `steps_per_update` env steps
+(Baselines resets it once per rollout cycle when it runs several envs, since their episodes end at
+different times); so `steps_per_update` is the length over which exploration stays temporally consistent
+(set it to the order of an episode). Every `adapt_every` updates a fresh perturbation is measured on the
+update's replay batch, ``d = sqrt(mean((mu(s) - mu~(s))^2))``, and the scale is divided by
+`adaption_coef` when ``d > desired_action_std``, multiplied otherwise.
 
 `make(cfg, env)` returns a `DDPG` namespace of pure functions, run by the loop both agents share
 (`mjx_starts.loop`), so with PPO's shape: ``init(key, ratio=None) -> TrainState``,

@@ -44,6 +44,14 @@ from mujoco import mjx
 _XML = os.path.join(os.path.dirname(__file__), "fetch_reach.xml")
 
 
+def first_unsolved(candidates: jax.Array, distances: jax.Array, threshold: float, fallback: jax.Array) -> jax.Array:
+  """The first of `candidates` [K, ...] whose distance from the start gripper (`distances` [K]) exceeds
+  `threshold` (a goal not solved at the start: the paper's modification), else `fallback`. Branch-free,
+  vmap-safe; FetchReach and FetchReachJoints draw their goals through it."""
+  ok = distances > threshold
+  return jnp.where(jnp.any(ok), candidates[jnp.argmax(ok)], fallback)
+
+
 class FetchReach(Env):
   """Reach a random 3-D goal with a Fetch-like gripper; sparse −1/0 reward (paper 5.1.1)."""
 
@@ -127,12 +135,10 @@ class FetchReach(Env):
     the last draw pushed out radially to 1.2 × the threshold. Branch-free, vmap-safe."""
     offsets = jax.random.uniform(rng, (self.num_goal_draws, 3), jnp.float32, -self.target_range, self.target_range)
     norms = jnp.linalg.norm(offsets, axis=-1)
-    ok = norms > self.distance_threshold
-    first = jnp.argmax(ok)
     fallback_dir = offsets[-1] / jnp.maximum(norms[-1], 1e-6)
     fallback_dir = jnp.where(norms[-1] > 1e-6, fallback_dir, jnp.array([1.0, 0.0, 0.0]))
     fallback = 1.2 * self.distance_threshold * fallback_dir
-    offset = jnp.where(jnp.any(ok), offsets[first], fallback)
+    offset = first_unsolved(offsets, norms, self.distance_threshold, fallback)
     return (grip + offset).astype(jnp.float32)
 
   def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:

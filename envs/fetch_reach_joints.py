@@ -55,6 +55,8 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from envs.fetch_reach import first_unsolved
+
 _XML = os.path.join(os.path.dirname(__file__), "fetch_reach_joints.xml")
 # Added to the start pose to make the fallback goal (0.24 m from the start gripper).
 _FALLBACK_OFFSET = (0.4, -0.4, 0.4, 0.0)
@@ -150,9 +152,8 @@ class FetchReachJoints(Env):
     solved at the start; the fallback goal if all are. Branch-free, vmap-safe."""
     qs = self.goal_joint_draws(rng)
     goals = jax.vmap(lambda q: mjx.kinematics(self.sys, data.replace(qpos=q)).site_xpos[self._grip_site])(qs)
-    ok = jnp.linalg.norm(goals - grip, axis=-1) > self.distance_threshold
-    goal = jnp.where(jnp.any(ok), goals[jnp.argmax(ok)], self._fallback_goal)
-    return goal.astype(jnp.float32)
+    dist = jnp.linalg.norm(goals - grip, axis=-1)
+    return first_unsolved(goals, dist, self.distance_threshold, self._fallback_goal).astype(jnp.float32)
 
   def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:
     return jnp.concatenate([data.qpos, data.qvel, data.site_xpos[self._grip_site], goal]).astype(jnp.float32)

@@ -12,10 +12,9 @@ the seeds that got there, and how many did. Runs go to `--out/<variant>/` (resum
 """
 
 import argparse
-import collections
-import json
-import math
 import os
+
+import steps_to  # benchmarks/steps_to.py, beside this script
 
 from mjx_starts import runtime
 
@@ -57,13 +56,6 @@ VARIANTS = {
 }
 
 
-def steps_to(rows, level=0.9):
-  by = collections.defaultdict(list)
-  for r in rows:
-    by[(r["seed"], r["ratio"])].append(r)
-  return {k: next((r["steps"] for r in rs if r["eval_success"] >= level), None) for k, rs in sorted(by.items())}
-
-
 def table(out: str, names) -> str:
   lines = [
     "| variant | seeds at 90 % | steps to 90 % per seed | on a 10k grid | mean (reached) |",
@@ -73,12 +65,12 @@ def table(out: str, names) -> str:
     path = os.path.join(out, name, "metrics.jsonl")
     if not os.path.exists(path):
       continue
-    rows = [json.loads(l) for l in open(path)]
+    rows = steps_to.read(os.path.dirname(path))
     last = max(r["steps"] for r in rows)
-    got = list(steps_to(rows).values())
+    got = [s for seeds in steps_to.per_seed(rows).values() for s in seeds]
     reached = [s for s in got if s is not None]
     fmt = lambda s: "–" if s is None else f"{s / 1000:.0f}k"
-    grid = [None if s is None else 10_000 * math.ceil(s / 10_000) for s in got]
+    grid = steps_to.on_grid(got, 10_000)
     mean = f"{sum(reached) / len(reached) / 1000:.1f}k" if reached else "–"
     lines.append(
       f"| {name} | {len(reached)}/{len(got)} (to {last / 1000:.0f}k) | {', '.join(map(fmt, got))} | "

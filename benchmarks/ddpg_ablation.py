@@ -4,7 +4,7 @@ Each variant is the Figure 2 DDPG baseline config (`configs/paper/fig2_fetch_rea
 10 envs x 50 steps, 250 gradient steps of batch 256 per iteration) with a few `ddpg.*` overrides,
 `--seeds` seeds x `--steps` steps in one vmapped program, 20 greedy evaluation episodes every 2,000
 steps. Reported per variant: each seed's first step with >= 90 % greedy success (also rounded up to
-SB3's 10,000-step evaluation grid, for the comparison with `benchmarks/anchors/ddpg.py`), the mean over
+SB3's 10,000-step evaluation grid, for the comparison with `benchmarks/anchors/sb3.py`), the mean over
 the seeds that got there, and how many did. Runs go to `--out/<variant>/` (resumable with `--resume`).
 
   python benchmarks/ddpg_ablation.py [--variants a,b,...] [--seeds 3] [--steps 100000] [--out runs/ddpg_ablation]

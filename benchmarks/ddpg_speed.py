@@ -7,7 +7,7 @@ and the replay filled). The same program with 1 gradient step per iteration give
 the difference is the gradient steps' cost. Reported: env steps/s and gradient steps/s for the whole
 machine and per seed.
 
-SB3 (`--sb3`, needs `make anchors`): `benchmarks/anchors/ddpg.py` on our FetchReach through native
+SB3 (`--sb3`, needs `make anchors`): `benchmarks/anchors/sb3.py` on our FetchReach through native
 MuJoCo, one process per core (`--sb3-procs`, default: the cores), 1 torch thread each, the same
 replay ratio and batch; its training env steps/s (evaluation excluded) per process, summed.
 

@@ -19,8 +19,6 @@ _REGISTRY = {
   "point_mass": ("envs.point_mass", "PointMass", 50, {}),
   "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
   "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
-  # Gym's FetchReach blocks the gripper: a[3] ignored, fingers held open as at reset
-  "fetch_reach_blocked": ("envs.fetch_reach", "FetchReach", 50, {"block_gripper": True}),
   "fetch_reach_joints": ("envs.fetch_reach_joints", "FetchReachJoints", 50, {}),
   "thrower": ("envs.thrower", "Thrower", 100, {}),
   # the goal further from the cup and Gym's torque cost: random hits 7x rarer (envs/thrower.py, "Variants")

@@ -6,28 +6,33 @@ position (Gym's ``target_range`` 0.15). The paper's modification holds: the star
 ends with the gripper farther than 0.05 from the goal, 0 otherwise; no terminal states (``done`` is
 always 0); the 50-step time limit is ``episode_length``, enforced by the restarts wrapper, not here.
 
-Physics (``fetch_reach.xml``): a 3-DoF Cartesian gripper on slide joints driven by position servos
-plus two slide fingers, instead of Gym's mocap-welded 7-DoF arm (the arm is a static silhouette for
-rendering). This keeps what the agent sees — a gripper that follows a displacement command of up to
-5 cm per step — at a fraction of the cost: 5 DoFs, no contacts, no constraints, gravity off, 4 Euler
-substeps of 10 ms per 40 ms env step. The position servo (kp 5000, damping 140, 1 kg) reaches
-~80 % of a commanded displacement within one env step and settles in two.
+Physics (``fetch_reach.xml``): a 3-DoF Cartesian gripper on slide joints driven by position servos,
+instead of Gym's mocap-welded 7-DoF arm (the arm is a static silhouette for rendering). This keeps what
+the agent sees at a fraction of the cost: 3 DoFs, no contacts, no constraints, gravity off, 4 Euler
+substeps of 10 ms per 40 ms env step. The servo (kp 3500, damping 154, 1 kg) is fitted to Gymnasium-
+Robotics' ``FetchReach-v4`` (MuJoCo 3.3.7; ``benchmarks/anchors/fetch_reach_real.py`` measures both side
+by side): a held full action moves the gripper 0.0304, then 0.033 m per step (real: 0.0306, 0.0334,
+0.0330), and one full action then zeros moves it 0.0304 + 0.0028 m (real: 0.0302 + 0.0026).
 
 Action ``[4]`` in [−1, 1]: ``a[:3] * 0.05`` m is added to the *current* gripper position to form the
 servo target (clipped to a ±0.25 m workspace, as Gym adds the scaled action to the gripper position
-to set the mocap target); ``a[3]`` opens (+1) or closes (−1) the fingers (no effect on the reward).
-With ``block_gripper=True`` (env ``fetch_reach_blocked``) ``a[3]`` is ignored and the fingers stay open
-as at reset, as Gym's FetchReach blocks its gripper (its gripper action is zeroed).
+to set the mocap target); ``a[3]`` is ignored, as Gym's FetchReach blocks its gripper (zeroes its
+action and pins the fingers).
 
-Observation ``[13]`` (float32): gripper position (3, world frame), gripper velocity (3), finger
-positions (2), finger velocities (2), goal (3).
+Observation ``[13]`` (float32), Gym's layout (``observation`` then ``desired_goal``): gripper position
+(3, world frame: the model puts the gripper at Gym's initial position, 1.3418 0.7491 0.5347), finger
+positions (2, always 0: rigid fingers, as Gym's pinned ones read), gripper velocity x dt (3, m per
+step), finger velocities x dt (2, always 0), goal (3). The gripper position is the one after the
+step's last substep (computed from ``qpos``: the gripper does not rotate), which the reward and
+success read too.
 
 ``state.info``: ``goal [3]`` (the only episode state the reward and observation read besides
 ``mjx.Data``). ``state.metrics``: ``success`` (1.0 when the gripper is within 0.05 of the goal after
 this step; episode success = its value at the last step), ``distance``.
 
 Measured over 4096 episodes (``python benchmarks/env_speed.py --rates``): a uniform-random policy
-succeeds (within 0.05 at the last step) in 0.51 % of episodes (21/4096), the zero policy in 0 %.
+succeeds (within 0.05 at the last step) in 0.81 % of episodes (33/4096) and touches the goal in 14.3 %
+(the real FetchReach-v4: 0.76 % and 14.6 % of its unsolved starts), the zero policy in 0 %.
 Speed: see ``benchmarks/README.md``, "Environments".
 """
 
@@ -64,7 +69,6 @@ class FetchReach(Env):
     target_range: float = 0.15,
     distance_threshold: float = 0.05,
     num_goal_draws: int = 8,
-    block_gripper: bool = False,
   ):
     self.mj_model = mujoco.MjModel.from_xml_path(_XML)
     self.sys = mjx.put_model(self.mj_model)
@@ -73,12 +77,9 @@ class FetchReach(Env):
     self.target_range = target_range
     self.distance_threshold = distance_threshold
     self.num_goal_draws = num_goal_draws
-    self.block_gripper = block_gripper
     self.dt = float(self.mj_model.opt.timestep) * n_substeps
-    self._grip_site = self.mj_model.site("grip").id
-    self._origin = jnp.asarray(self.mj_model.body("gripper").pos, jnp.float32)
+    self._origin = jnp.asarray(self.mj_model.body("gripper").pos + self.mj_model.site("grip").pos, jnp.float32)
     self._workspace = jnp.asarray(self.mj_model.actuator_ctrlrange[:3, 1], jnp.float32)
-    self._finger_open = float(self.mj_model.actuator_ctrlrange[3, 1])
 
   # --- brax.envs.base.Env
   @property
@@ -93,12 +94,14 @@ class FetchReach(Env):
   def backend(self) -> str:
     return "mjx"
 
+  def grip(self, data: mjx.Data) -> jax.Array:
+    """The gripper position ``[3]`` (world frame) of `data`'s ``qpos``: the slides move it without rotation."""
+    return (self._origin + data.qpos[:3]).astype(jnp.float32)
+
   def reset(self, rng: jax.Array) -> State:
     """Fixed initial robot pose; goal uniform in the cube, resampled while already solved."""
-    data = mjx.make_data(self.sys)
-    data = data.replace(ctrl=jnp.zeros_like(data.ctrl).at[3:].set(self._finger_open))
-    data = mjx.forward(self.sys, data)
-    grip = data.site_xpos[self._grip_site]
+    data = mjx.forward(self.sys, mjx.make_data(self.sys))
+    grip = self.grip(data)
     goal = self._sample_goal(rng, grip)
     data = data.replace(mocap_pos=data.mocap_pos.at[0].set(goal))
     info = {"goal": goal}
@@ -112,12 +115,9 @@ class FetchReach(Env):
     goal = state.info["goal"]
     action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
     target = data.qpos[:3] + self.action_scale * action[:3]
-    target = jnp.clip(target, -self._workspace, self._workspace)
-    grip_cmd = jnp.ones((), jnp.float32) if self.block_gripper else action[3]
-    fingers = jnp.full((2,), self._finger_open * grip_cmd)
-    data = data.replace(ctrl=jnp.concatenate([target, fingers]))
+    data = data.replace(ctrl=jnp.clip(target, -self._workspace, self._workspace))
     data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
-    dist = jnp.linalg.norm(data.site_xpos[self._grip_site] - goal).astype(jnp.float32)
+    dist = jnp.linalg.norm(self.grip(data) - goal).astype(jnp.float32)
     success = (dist <= self.distance_threshold).astype(jnp.float32)
     reward = success - 1.0
     metrics = {"success": success, "distance": dist}
@@ -142,12 +142,6 @@ class FetchReach(Env):
     return (grip + offset).astype(jnp.float32)
 
   def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:
-    return jnp.concatenate(
-      [
-        data.site_xpos[self._grip_site],
-        data.qvel[:3],
-        data.qpos[3:5],
-        data.qvel[3:5],
-        goal,
-      ]
-    ).astype(jnp.float32)
+    fingers = jnp.zeros((2,), jnp.float32)
+    velocity = data.qvel[:3] * self.dt
+    return jnp.concatenate([self.grip(data), fingers, velocity, fingers, goal]).astype(jnp.float32)

@@ -2,13 +2,16 @@
   FetchReach for MJX (written for mjx_starts; no public model or mesh reused).
 
   Physics: the gripper is a 3-DoF Cartesian body (slide joints x, y, z) driven by position
-  servos, plus two slide fingers driven by position servos. The Fetch arm itself (shoulder,
+  servos (kp 3500, damping 154: fitted to Gym's mocap-driven FetchReach-v4, see envs/fetch_reach.py);
+  its fingers are rigid, as Gym's FetchReach blocks them. The Fetch arm itself (shoulder,
   upper arm, elbow, forearm, wrist; link lengths of the real robot: 0.117 m shoulder offset,
   0.352 m upper arm, 0.321 m forearm, 0.166 m wrist-to-gripper) is drawn as a static,
   non-colliding silhouette for rendering; it has no joints, so MJX integrates 5 DoFs only.
   Gravity is off (the real Fetch is gravity compensated), constraints are off (no contacts,
   no joint limits: the servo targets are clipped to the workspace instead), so the solver
-  never runs. Timestep 0.01 s, 4 substeps per env step (0.04 s, as Gym's FetchReach).
+  never runs. Timestep 0.01 s, 4 substeps per env step (0.04 s, as Gym's FetchReach). Everything but
+  the floor and the lights sits in one frame that puts the gripper at Gym's initial gripper position
+  (1.3418, 0.7491, 0.5347), so observations are in Gym's world coordinates.
 -->
 <mujoco model="fetch_reach">
   <compiler angle="radian" autolimits="true"/>
@@ -29,6 +32,7 @@
     <light pos="0 0 3" dir="0 0 -1" diffuse="0.8 0.8 0.8"/>
     <light pos="1.5 1.0 2.0" dir="-0.6 -0.4 -0.7" diffuse="0.4 0.4 0.4"/>
     <geom name="floor" type="plane" size="3 3 0.1" rgba="0.75 0.78 0.8 1"/>
+    <frame pos="1.3418 0.7491 0.0347">
     <camera name="side" pos="1.9 0.0 1.35" xyaxes="0 1 0 -0.45 0 0.89"/>
 
     <!-- table the gripper hovers above (visual only) -->
@@ -47,33 +51,25 @@
       <site name="target" size="0.01" rgba="1 0 0 1"/>
     </body>
 
-    <!-- the gripper: Cartesian slides, position servos (kp 5000, critical-ish damping) -->
+    <!-- the gripper: Cartesian slides, position servos (kp 3500, damping 154: overdamped, as Gym's mocap weld) -->
     <body name="gripper" pos="0 0 0.5">
-      <joint name="grip_x" type="slide" axis="1 0 0" damping="140"/>
-      <joint name="grip_y" type="slide" axis="0 1 0" damping="140"/>
-      <joint name="grip_z" type="slide" axis="0 0 1" damping="140"/>
+      <joint name="grip_x" type="slide" axis="1 0 0" damping="154"/>
+      <joint name="grip_y" type="slide" axis="0 1 0" damping="154"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" damping="154"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
       <geom name="wrist" type="capsule" fromto="-0.166 0 0 -0.05 0 0" size="0.045" rgba="0.85 0.85 0.85 1"/>
       <geom name="palm" type="box" pos="-0.03 0 0" size="0.02 0.06 0.03" rgba="0.3 0.3 0.3 1"/>
       <site name="grip" pos="0 0 0" size="0.012" rgba="0 1 0 1"/>
-      <body name="finger_l" pos="0.02 0.03 0">
-        <joint name="finger_l" type="slide" axis="0 1 0" damping="10"/>
-        <inertial pos="0 0 0" mass="0.05" diaginertia="1e-4 1e-4 1e-4"/>
-        <geom type="box" size="0.03 0.007 0.015" rgba="0.5 0.5 0.5 1"/>
-      </body>
-      <body name="finger_r" pos="0.02 -0.03 0">
-        <joint name="finger_r" type="slide" axis="0 -1 0" damping="10"/>
-        <inertial pos="0 0 0" mass="0.05" diaginertia="1e-4 1e-4 1e-4"/>
-        <geom type="box" size="0.03 0.007 0.015" rgba="0.5 0.5 0.5 1"/>
-      </body>
+      <!-- fingers: rigid (Gym's FetchReach blocks its gripper) -->
+      <geom name="finger_l" type="box" pos="0.02 0.03 0" size="0.03 0.007 0.015" rgba="0.5 0.5 0.5 1"/>
+      <geom name="finger_r" type="box" pos="0.02 -0.03 0" size="0.03 0.007 0.015" rgba="0.5 0.5 0.5 1"/>
     </body>
+    </frame>
   </worldbody>
 
   <actuator>
-    <position name="grip_x" joint="grip_x" kp="5000" ctrlrange="-0.25 0.25"/>
-    <position name="grip_y" joint="grip_y" kp="5000" ctrlrange="-0.25 0.25"/>
-    <position name="grip_z" joint="grip_z" kp="5000" ctrlrange="-0.25 0.25"/>
-    <position name="finger_l" joint="finger_l" kp="200" ctrlrange="-0.02 0.02"/>
-    <position name="finger_r" joint="finger_r" kp="200" ctrlrange="-0.02 0.02"/>
+    <position name="grip_x" joint="grip_x" kp="3500" ctrlrange="-0.25 0.25"/>
+    <position name="grip_y" joint="grip_y" kp="3500" ctrlrange="-0.25 0.25"/>
+    <position name="grip_z" joint="grip_z" kp="3500" ctrlrange="-0.25 0.25"/>
   </actuator>
 </mujoco>

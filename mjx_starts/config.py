@@ -76,6 +76,11 @@ class PPO:
     "net in every minibatch, minibatches of whole segments (Brax)",
   )
   deterministic_eval: bool = field(True, doc="evaluate with the mean action (false: sample)")
+  value_clip: bool = field(
+    False,
+    doc="clip the value loss around the rollout's value by clip_eps, as Baselines' ppo2: "
+    "0.5 * max((V - R)^2, (V_old + clip(V - V_old, +-clip_eps) - R)^2)",
+  )
 
   def __post_init__(self):
     schema.check(self, "ppo")

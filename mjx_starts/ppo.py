@@ -69,6 +69,15 @@ def gae(reward, terminated, done, v, v_next, gamma, lam, truncated=None, advanta
   return delta, (lam_adv if advantage == "gae" else td_adv), lam_adv + v
 
 
+def value_loss(v, target, v_old=None, clip_eps=0.2):
+  """``0.5 * mean((v - target)^2)``; given the rollout's values `v_old`, Baselines' ppo2 clipped form:
+  the larger of that error and the one of ``v_old + clip(v - v_old, -clip_eps, clip_eps)``, per sample."""
+  if v_old is None:
+    return 0.5 * jnp.square(v - target).mean()
+  v_clipped = v_old + jnp.clip(v - v_old, -clip_eps, clip_eps)
+  return 0.5 * jnp.maximum(jnp.square(v - target), jnp.square(v_clipped - target)).mean()
+
+
 class PPO(NamedTuple):
   init: Any
   chunk: Any
@@ -152,7 +161,7 @@ def make(cfg: Config, env) -> PPO:
     if p.normalize_advantage:
       adv = (adv - adv.mean()) / (adv.std() + 1e-8)
     pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - p.clip_eps, 1 + p.clip_eps) * adv).mean()
-    v_loss = 0.5 * jnp.square(v - target).mean()
+    v_loss = value_loss(v, target, mb["v_old"] if p.value_clip else None, p.clip_eps)
     entropy = dist.entropy(loc, scale, key).mean()
     total = pg + p.value_coef * v_loss - p.entropy_coef * entropy
     return total, {
@@ -183,7 +192,10 @@ def make(cfg: Config, env) -> PPO:
     d.update(obs=norm(stats, tr["obs"]), next_obs=norm(stats, tr["next_obs"]), **tr["aux"])
     d = jax.tree.map(segments, d)
     d["v_next"] = value.apply(params["value"], d["next_obs"])
-    delta, adv, target = advantages(d, value.apply(params["value"], d["obs"]), d["v_next"])
+    v_old = value.apply(params["value"], d["obs"])
+    if p.value_clip:
+      d["v_old"] = v_old
+    delta, adv, target = advantages(d, v_old, d["v_next"])
     td = unsegment(delta)
     buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, td)
 
@@ -194,6 +206,8 @@ def make(cfg: Config, env) -> PPO:
       shuffle = lambda x, perm: jnp.swapaxes(x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), 1, 2)
     else:  # minibatches of steps: [batch, ...]
       data = {"obs": d["obs"], "raw_action": d["raw_action"], "logp": d["logp"], "adv": adv, "target": target}
+      if p.value_clip:
+        data["v_old"] = d["v_old"]
       data = jax.tree.map(lambda x: x.reshape((batch,) + x.shape[2:]), data)
       shuffle = lambda x, perm: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:])
 

@@ -60,14 +60,16 @@ def test_random_actions_match(mjx_env, seed):
   np.testing.assert_allclose(n_dist, m_dist, atol=ATOL)
   assert np.abs(np.diff(m_obs[:, :3], axis=0)).max() > 0.01  # the gripper really moves
 
-  # the comparison can fail: a perturbed action sequence, or the site read after the last integration
+  # the comparison can fail: a perturbed action sequence, or the site position of the last substep's kinematics
   perturbed = actions.copy()
   perturbed[T // 2, :3] = np.clip(perturbed[T // 2, :3] + 0.5, -1, 1)
   _, p_obs, _, _ = _native_rollout(native, np.asarray(state.info["goal"]), perturbed)
   assert np.abs(p_obs[T // 2 :, :3] - m_obs[T // 2 :, :3]).max() > 10 * ATOL
   _native_rollout(native, np.asarray(state.info["goal"]), actions)
+  lagged = native.data.site_xpos[native.model.site("grip").id]  # mj_step's kinematics: before the last integration
+  assert np.abs(lagged - m_obs[-1, :3]).max() > 10 * ATOL
   mujoco.mj_kinematics(native.model, native.data)
-  assert np.abs(native.grip - m_obs[-1, :3]).max() > 10 * ATOL
+  np.testing.assert_allclose(native.data.site_xpos[native.model.site("grip").id], m_obs[-1, :3], atol=ATOL)
 
 
 def test_goal_seeking_rewards_match(mjx_env):

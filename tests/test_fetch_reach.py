@@ -115,25 +115,64 @@ def test_snapshot_restore_bit_exact(env, fns):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_blocked_gripper_ignores_the_finger_action():
-  """`fetch_reach_blocked`: a[3] = +1 and -1 give bit-identical trajectories, the fingers held open;
-  the unblocked env's fingers follow a[3]."""
-  import envs
+def test_blocked_gripper_ignores_the_finger_action(env):
+  """a[3] = +1 and -1 give bit-identical trajectories; the finger entries of the observation read 0, as
+  Gym's pinned fingers do (its layout: grip 0:3, fingers 3:5, grip velocity x dt 5:8, fingers 8:10)."""
 
-  outs = {}
-  for name in ("fetch_reach_blocked", "fetch_reach"):
-    e = envs.make(name)
+  @jax.jit
+  def run(sign):
+    state = env.reset(jax.random.PRNGKey(0))
+    acts = jax.random.uniform(jax.random.PRNGKey(1), (20, 4), minval=-1.0, maxval=1.0)
+    acts = acts.at[:, 3].set(sign)
+    return jax.lax.scan(lambda s, a: (env.step(s, a), env.step(s, a).obs), state, acts)[1]
 
-    @jax.jit
-    def run(sign):
-      state = e.reset(jax.random.PRNGKey(0))
-      acts = jax.random.uniform(jax.random.PRNGKey(1), (20, 4), minval=-1.0, maxval=1.0)
-      acts = acts.at[:, 3].set(sign)
-      return jax.lax.scan(lambda s, a: (e.step(s, a), e.step(s, a).obs), state, acts)[1]
-
-    outs[name] = (np.asarray(run(1.0)), np.asarray(run(-1.0)))
-  opened, closed = outs["fetch_reach_blocked"]
+  opened, closed = np.asarray(run(1.0)), np.asarray(run(-1.0))
   np.testing.assert_array_equal(opened, closed)
-  assert np.all(opened[:, 6:8] > 0.0)  # finger positions: open, as at reset
-  opened, closed = outs["fetch_reach"]
-  assert np.abs(opened[-1, 6:8] - closed[-1, 6:8]).min() > 1e-3
+  assert np.all(opened[:, 3:5] == 0.0) and np.all(opened[:, 8:10] == 0.0)
+
+
+# Gymnasium-Robotics' FetchReach-v4 (1.4.2, MuJoCo 3.3.7), per-step gripper displacement along the moved
+# axis (m), from docs/anchors/fetch_reach_real.json (`benchmarks/anchors/fetch_reach_real.py`): the mean
+# of the [-1,0,0,0] and [0,0,1,0] runs held for 5 steps, and [1,0,0,0] once then zeros.
+REAL_HELD = (0.0305, 0.0334, 0.0330, 0.0330, 0.0330)
+REAL_ONCE = (0.0302, 0.0026)
+
+
+def _displacements(env, actions):
+  state = env.reset(jax.random.PRNGKey(0))
+  grips = [np.asarray(state.obs[:3])]
+  for a in actions:
+    state = env.step(state, jnp.asarray(a, jnp.float32))
+    grips.append(np.asarray(state.obs[:3]))
+  return np.diff(np.stack(grips), axis=0), state
+
+
+def test_step_response_matches_the_real_fetch_reach(env):
+  """Within 5 % of the real env at each of the first 5 steps of a held full action, on every axis and
+  both signs; one full action then zeros moves it as the real one does (within 5 % and 0.5 mm)."""
+  for axis in range(3):
+    for sign in (1.0, -1.0):
+      a = np.zeros(4)
+      a[axis] = sign
+      d, _ = _displacements(env, [a] * 5)
+      np.testing.assert_allclose(sign * d[:, axis], REAL_HELD, rtol=0.05)
+      assert np.all(np.delete(d, axis, axis=1) == 0.0)
+  d, _ = _displacements(env, [[1, 0, 0, 0]] + [[0, 0, 0, 0]] * 4)
+  np.testing.assert_allclose(d[0, 0], REAL_ONCE[0], rtol=0.05)
+  assert abs(d[1, 0] - REAL_ONCE[1]) < 5e-4 and np.all(np.abs(d[2:, 0]) < 5e-4)
+
+
+def test_observation_reads_the_state_after_the_step(env):
+  """The gripper position is the site's after the last substep (``mjx.forward`` of the returned state),
+  the velocity entries are ``qvel x dt``, and the start is Gym's initial gripper position."""
+  from mujoco import mjx
+
+  _, state = _displacements(env, [[1, -0.5, 0.3, 0]] * 3)
+  data = mjx.forward(env.sys, state.pipeline_state)
+  site = np.asarray(data.site_xpos[env.mj_model.site("grip").id])
+  np.testing.assert_allclose(np.asarray(state.obs[:3]), site, atol=1e-6)
+  np.testing.assert_allclose(np.asarray(state.obs[5:8]), np.asarray(data.qvel[:3]) * env.dt, atol=1e-7)
+  dist = np.linalg.norm(site - np.asarray(state.info["goal"]))
+  np.testing.assert_allclose(float(state.metrics["distance"]), dist, atol=1e-6)
+  start = np.asarray(env.reset(jax.random.PRNGKey(0)).obs[:3])
+  np.testing.assert_allclose(start, (1.3418, 0.7491, 0.5347), atol=1e-6)

@@ -62,6 +62,17 @@ def _rows(path):
   return [json.loads(l) for l in open(path)]
 
 
+def test_value_loss_clips_around_the_rollout_value_as_baselines_ppo2():
+  v_old = jnp.array([0.0, 0.0, 0.0, 1.0])
+  v = jnp.array([0.5, -0.1, 0.5, 0.0])
+  target = jnp.array([1.0, 1.0, -1.0, 0.0])
+  # per sample: plain (v - R)^2 = .25, 1.21, 2.25, 0; clipped v = .2, -.1, .2, .8 -> (.64, 1.21, 1.44, .64)
+  np.testing.assert_allclose(float(ppo.value_loss(v, target)), 0.5 * (0.25 + 1.21 + 2.25 + 0.0) / 4, rtol=1e-6)
+  np.testing.assert_allclose(
+    float(ppo.value_loss(v, target, v_old, 0.2)), 0.5 * (0.64 + 1.21 + 2.25 + 0.64) / 4, rtol=1e-6
+  )
+
+
 def test_resume_equals_straight_run_bit_for_bit(sweep_run):
   out, cfg = sweep_run
   resumed, straight = _rows(out / "resumed" / "metrics.jsonl"), _rows(out / "straight" / "metrics.jsonl")
@@ -207,7 +218,7 @@ def test_masked_td_lambda_advantages_match_brax_compute_gae():
 
 def test_brax_parity_options_train_one_chunk():
   """The fast preset's path (tanh-normal, GAE segments recomputed per minibatch across truncations, stats
-  before the update) runs a chunk with finite metrics; point_mass's 50-step episodes truncate in it."""
+  before the update; with the value loss clipped) runs a chunk with finite metrics; point_mass's 50-step episodes truncate in it."""
   cfg = config.load(
     None,
     (
@@ -231,6 +242,7 @@ def test_brax_parity_options_train_one_chunk():
       "ppo.truncation=bootstrap",
       "ppo.advantage=td_lambda",
       "ppo.recompute_advantages=true",
+      "ppo.value_clip=true",
     ),
   )
   algo = ppo.make(cfg, envs.make(cfg.env))

@@ -10,8 +10,8 @@ Measurement only; what it reports, for both envs:
   within it (the episode success both envs report);
 - the observation layouts, the goal offsets' range, the control period.
 
-The gripper position is the one each env reports (observation ``[:3]``; in ours the site position of
-``mj_step``'s kinematics, i.e. before the last substep's integration, as in the MJX env). Success is
+The gripper position is the one each env reports (observation ``[:3]``; in both, after the step's last
+substep). Success is
 each env's own rule: ``d < 0.05`` in Gym's ``is_success``, ``d <= 0.05`` in ours. Prints a markdown
 table and writes the numbers as JSON.
 """
@@ -36,7 +36,8 @@ CONSTANT = {"[1,1,1,0]": [1, 1, 1, 0], "[-1,0,0,0]": [-1, 0, 0, 0], "[0,0,1,0]":
 LAYOUT = {
   "real": "observation[10] = grip pos (3, world), finger qpos (2), grip site velocity x dt (3, m/step), "
   "finger qvel x dt (2); achieved_goal[3] = grip pos; desired_goal[3] (SB3 anchor feeds observation + desired_goal)",
-  "ours": "obs[13] = grip site pos (3, world), gripper qvel (3, m/s), finger qpos (2), finger qvel (2, m/s), goal (3)",
+  "ours": "obs[13] = grip pos (3, world), finger qpos (2, zeros: rigid), grip velocity x dt (3, m/step), "
+  "finger qvel x dt (2, zeros), goal (3)",
 }
 
 

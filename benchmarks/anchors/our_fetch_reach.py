@@ -4,21 +4,19 @@
 so that a reference library (Stable-Baselines3, which steps one env at a time on the CPU) trains on
 the same task the project's DDPG trains on:
 
-- reset: ``mj_resetData`` (qpos0 = 0, qvel = 0), the finger servos' targets set to "open",
-  ``mj_forward``; the goal is the gripper's site position plus the first of 8 uniform draws in the
-  ±``target_range`` cube that lies farther than ``distance_threshold`` from it (the last draw pushed
-  out radially to 1.2 x the threshold if all 8 are solved): the rule of ``FetchReach._sample_goal``,
-  drawn from a numpy ``Generator`` (same distribution, not the same numbers as ``jax.random``).
-- step: the action clipped to [-1, 1]; servo target = current gripper ``qpos[:3]`` + 0.05 a[:3],
-  clipped to the workspace; both finger targets = open x a[3]; ``n_substeps`` calls of ``mj_step``.
-- site position: read from ``data.site_xpos`` after the last ``mj_step``. Native ``mj_step`` runs
-  ``mj_forward`` (kinematics) and then integrates, as ``mjx.step`` does, so in both the site position
-  is the one *before* the last substep's integration while ``qpos``/``qvel`` are after it; the reward,
-  the distance and the observation use that site position, exactly like the MJX env
-  (``tests/test_anchor_env.py`` checks the two trajectories agree).
+- reset: ``mj_resetData`` (qpos0 = 0, qvel = 0), ``mj_forward``; the goal is the gripper position plus
+  the first of 8 uniform draws in the ±``target_range`` cube that lies farther than ``distance_threshold``
+  from it (the last draw pushed out radially to 1.2 x the threshold if all 8 are solved): the rule of
+  ``FetchReach._sample_goal``, drawn from a numpy ``Generator`` (same distribution, not the same numbers
+  as ``jax.random``).
+- step: the action clipped to [-1, 1]; servo target = current gripper ``qpos[:3]`` + 0.05 a[:3], clipped
+  to the workspace; ``a[3]`` ignored (the fingers are rigid, as Gym's blocked ones); ``n_substeps``
+  calls of ``mj_step``.
+- gripper position: the gripper body's position plus ``qpos[:3]``, i.e. after the last substep, as the
+  MJX env computes it (``tests/test_anchor_env.py`` checks the two trajectories agree).
 - reward: 0 if the distance to the goal is <= the threshold after the step, else -1; no terminations.
-- observation ``[13]`` float32: grip site position (3), gripper qvel (3), finger qpos (2), finger
-  qvel (2), goal (3).
+- observation ``[13]`` float32, Gym's layout: gripper position (3), finger positions (2, zeros), gripper
+  velocity x dt (3), finger velocities x dt (2, zeros), goal (3).
 
 The core class imports only numpy and mujoco, so it runs in the project's ``.venv`` (mujoco 3.17.0,
 no gymnasium) for the equivalence test as well as in ``.venv-anchors`` (mujoco 3.3.7). `make_gym_env`
@@ -60,15 +58,14 @@ class NativeFetchReach:
     self.distance_threshold = distance_threshold
     self.num_goal_draws = num_goal_draws
     self.dt = float(self.model.opt.timestep) * n_substeps
-    self._grip_site = self.model.site("grip").id
+    self._origin = self.model.body("gripper").pos + self.model.site("grip").pos
     self._workspace = self.model.actuator_ctrlrange[:3, 1].copy()
-    self._finger_open = float(self.model.actuator_ctrlrange[3, 1])
     self.goal = np.zeros(3)
 
   @property
   def grip(self) -> np.ndarray:
-    """The gripper site position ``[3]`` the reward and observation read."""
-    return self.data.site_xpos[self._grip_site].copy()
+    """The gripper position ``[3]`` (world frame) the reward and observation read: after the last substep."""
+    return (self._origin + self.data.qpos[:3]).astype(np.float32)
 
   def sample_goal(self, rng: np.random.Generator, grip: np.ndarray) -> np.ndarray:
     """First of ``num_goal_draws`` uniform offsets farther than the threshold; else the last one pushed out."""
@@ -86,8 +83,6 @@ class NativeFetchReach:
   def reset(self, rng: np.random.Generator | None = None, goal: np.ndarray | None = None) -> np.ndarray:
     """Fixed initial pose; the goal given, or sampled from `rng`. Returns the observation ``[13]``."""
     mujoco.mj_resetData(self.model, self.data)
-    self.data.ctrl[:] = 0.0
-    self.data.ctrl[3:] = self._finger_open
     mujoco.mj_forward(self.model, self.data)
     if goal is None:
       goal = self.sample_goal(rng if rng is not None else np.random.default_rng(), self.grip)
@@ -99,8 +94,7 @@ class NativeFetchReach:
     """One env step (``n_substeps`` physics steps). Returns (obs ``[13]``, reward, info)."""
     action = np.clip(np.asarray(action, np.float32), -1.0, 1.0)
     target = np.clip(self.data.qpos[:3] + self.action_scale * action[:3], -self._workspace, self._workspace)
-    self.data.ctrl[:3] = target
-    self.data.ctrl[3:] = self._finger_open * action[3]
+    self.data.ctrl[:] = target
     for _ in range(self.n_substeps):
       mujoco.mj_step(self.model, self.data)
     dist = float(np.linalg.norm(self.grip.astype(np.float32) - self.goal))
@@ -109,7 +103,8 @@ class NativeFetchReach:
 
   def obs(self) -> np.ndarray:
     d = self.data
-    return np.concatenate([self.grip, d.qvel[:3], d.qpos[3:5], d.qvel[3:5], self.goal]).astype(np.float32)
+    zeros = np.zeros(2, np.float32)
+    return np.concatenate([self.grip, zeros, d.qvel[:3] * self.dt, zeros, self.goal]).astype(np.float32)
 
 
 def make_gym_env(**kwargs):

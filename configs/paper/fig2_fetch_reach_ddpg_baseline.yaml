@@ -9,15 +9,15 @@
 # Gaussian action noise 0.2 after 1,000 uniform-random steps, PyTorch's fan-in initialisation, no layer
 # norm, observations clipped to +-5, and Baselines' HER action penalty 1.0 (keeps the actor off tanh's
 # saturated ends, where the failing seeds got stuck). Time limits bootstrap (partial-episode bootstrapping).
-# Total steps: the paper does not print Figure 2's axis; 100k steps (the baseline reached 90 % greedy
-# success at 12k-52k steps in 6 seeds). Evaluation: 10 greedy episodes every 2,000 steps (the paper: one;
-# 10 resolve steps-to-90 % per seed). Replay capacity = the whole run.
+# Total steps: the paper does not print Figure 2's axis; 150k steps (on the FetchReach before it was
+# matched to the real one, the baseline reached 90 % greedy success at 12k-76k steps in 6 seeds).
+# Evaluation: 10 greedy episodes every 2,000 steps (the paper: one; 10 resolve steps-to-90 % per seed). Replay capacity = the whole run.
 name: fig2_fetch_reach_ddpg_baseline
 env: fetch_reach
 agent: ddpg
-total_steps: 100000
+total_steps: 150000
 num_seeds: 5
-checkpoint_every: 10             # evaluations between checkpoints (every 20 % of the run)
+checkpoint_every: 15             # evaluations between checkpoints (every 30k steps)
 eval: {every: 2000, episodes: 10}
 ddpg: {num_envs: 10, steps_per_update: 50, updates_per_step: 250, batch_size: 256, replay_capacity: 100000,
        warmup_steps: 1000, actor_lr: 0.001, critic_lr: 0.001, gamma: 0.99, polyak: 0.99,

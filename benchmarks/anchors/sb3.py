@@ -1,10 +1,11 @@
-"""Reference anchor: Stable-Baselines3 DDPG / TD3 on FetchReach, the real one and ours.
+"""Reference anchor: Stable-Baselines3 DDPG / TD3 / PPO on FetchReach, the real one and ours.
 
 Run in ``.venv-anchors`` (``make anchors``; mujoco 3.3.7, gymnasium-robotics 1.4.2, SB3 2.9.2, torch CPU):
 
-  .venv-anchors/bin/python benchmarks/anchors/ddpg.py --env ours --algo ddpg --seeds 0 1 2 --steps 100000 \\
+  .venv-anchors/bin/python benchmarks/anchors/sb3.py --env ours --algo ddpg --seeds 0 1 2 --steps 100000 \\
       --out docs/anchors
-  .venv-anchors/bin/python benchmarks/anchors/ddpg.py --env real --algo ddpg --seeds 0 --dry   # 2,000 steps
+  .venv-anchors/bin/python benchmarks/anchors/sb3.py --env real --algo ppo --seeds 0 1 --steps 300000
+  .venv-anchors/bin/python benchmarks/anchors/sb3.py --env real --algo ddpg --seeds 0 --dry   # 2,000 steps
 
 Envs:
 - ``real``: Gymnasium-Robotics ``FetchReach-v4`` (sparse reward -1/0, the 7-DoF mocap arm, its own 50-step
@@ -19,7 +20,10 @@ batch 256, tau 0.01, gamma 0.99, 50 gradient steps every 100 env steps, 1,000 wa
 random actions (SB3's ``learning_starts``), Gaussian exploration noise sigma 0.2, replay buffer 1e6;
 observations normalised by running mean/std and clipped to +-5 (``VecNormalize``, rewards not normalised);
 time-limit truncations bootstrap (SB3's ``handle_timeout_termination``). ``--algo td3`` is SB3's TD3 with
-the same settings (twin critics, policy delay 2, target smoothing noise 0.2).
+the same settings (twin critics, policy delay 2, target smoothing noise 0.2). ``--algo ppo`` is SB3's PPO
+at the paper's learning rate 1e-4 and SB3's defaults otherwise (one env, 2,048 steps per rollout, 10
+epochs of minibatches of 64, 64 x 64 tanh networks, GAE 0.95, clip 0.2), observations normalised by
+``VecNormalize`` (clip 10, SB3's default); ``--learning-starts`` does not apply.
 
 Evaluation: every ``--eval-every`` env steps (and at step 0), ``--eval-episodes`` greedy episodes
 (``deterministic=True``) on a separate env whose normaliser is a copy of the training one; success = the
@@ -115,13 +119,16 @@ def run(args, seed: int) -> dict:
   from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize, sync_envs_normalization
 
   torch.set_num_threads(1)
-  train_env = VecNormalize(DummyVecEnv([lambda: make_env(args.env)]), norm_obs=True, norm_reward=False, clip_obs=5.0)
+  algo = {"ddpg": sb3.DDPG, "td3": sb3.TD3, "ppo": sb3.PPO}[args.algo]
+  clip_obs = 10.0 if args.algo == "ppo" else 5.0
+  train_env = VecNormalize(
+    DummyVecEnv([lambda: make_env(args.env)]), norm_obs=True, norm_reward=False, clip_obs=clip_obs
+  )
   eval_env = VecNormalize(
-    DummyVecEnv([lambda: make_env(args.env)]), training=False, norm_obs=True, norm_reward=False, clip_obs=5.0
+    DummyVecEnv([lambda: make_env(args.env)]), training=False, norm_obs=True, norm_reward=False, clip_obs=clip_obs
   )
   train_env.seed(seed)
   eval_env.seed(10_000 + seed)
-  algo = {"ddpg": sb3.DDPG, "td3": sb3.TD3}[args.algo]
   hparams = dict(
     learning_rate=1e-3,
     buffer_size=1_000_000,
@@ -133,15 +140,10 @@ def run(args, seed: int) -> dict:
     gradient_steps=50,
     policy_kwargs=dict(net_arch=dict(pi=[64, 64, 64], qf=[64, 64, 64])),
   )
-  model = algo(
-    "MlpPolicy",
-    train_env,
-    action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
-    seed=seed,
-    device="cpu",
-    verbose=0,
-    **hparams,
-  )
+  extra = dict(action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)))
+  if args.algo == "ppo":
+    hparams, extra = dict(learning_rate=1e-4, gamma=0.99), {}
+  model = algo("MlpPolicy", train_env, seed=seed, device="cpu", verbose=0, **extra, **hparams)
   path = os.path.join(args.out, f"{args.env}_{args.algo}_seed{seed}.json")
   record = {
     "env": args.env,
@@ -151,7 +153,12 @@ def run(args, seed: int) -> dict:
     "steps": args.steps,
     "eval_every": args.eval_every,
     "eval_episodes": args.eval_episodes,
-    "hparams": {**hparams, "action_noise_sigma": 0.2, "obs_norm": "VecNormalize clip 5", "her": False},
+    "hparams": {
+      **hparams,
+      **({} if args.algo == "ppo" else {"action_noise_sigma": 0.2}),
+      "obs_norm": f"VecNormalize clip {clip_obs:g}",
+      "her": False,
+    },
     "versions": {
       "python": platform.python_version(),
       "stable_baselines3": sb3.__version__,
@@ -212,7 +219,7 @@ def run(args, seed: int) -> dict:
 def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   p.add_argument("--env", choices=["real", "ours"], required=True)
-  p.add_argument("--algo", choices=["ddpg", "td3"], default="ddpg")
+  p.add_argument("--algo", choices=["ddpg", "td3", "ppo"], default="ddpg")
   p.add_argument("--seeds", type=int, nargs="+", default=[0])
   p.add_argument("--steps", type=int, default=100_000)
   p.add_argument("--eval-every", type=int, default=10_000)

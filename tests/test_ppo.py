@@ -218,7 +218,8 @@ def test_masked_td_lambda_advantages_match_brax_compute_gae():
 
 def test_brax_parity_options_train_one_chunk():
   """The fast preset's path (tanh-normal, GAE segments recomputed per minibatch across truncations, stats
-  before the update; with the value loss clipped) runs a chunk with finite metrics; point_mass's 50-step episodes truncate in it."""
+  before the update; with the value loss clipped) runs a chunk with finite metrics; point_mass's 50-step
+  episodes truncate in it."""
   cfg = config.load(
     None,
     (

@@ -58,6 +58,7 @@ class Figure:
   panels: tuple  # ((panel title, (config name, ...)), ...)
   hit_within: Optional[int] = None  # keep only runs with a training goal hit within this many steps
   keep: Optional[int] = None  # seeds each arm should keep after the filter (the paper's count)
+  anchors: tuple = ()  # ((panel title, algo), ...): SB3's curves on the real task, drawn in grey (`anchor_curve`)
 
 
 FIGURES = {
@@ -69,6 +70,7 @@ FIGURES = {
       ("PPO", ("fig2_fetch_reach_ppo_baseline", "fig2_fetch_reach_ppo_episodic")),
       ("DDPG", ("fig2_fetch_reach_ddpg_baseline", "fig2_fetch_reach_ddpg_episodic")),
     ),
+    anchors=(("PPO", "ppo"), ("DDPG", "ddpg")),
   ),
   "fig3": Figure(
     "fig3",
@@ -139,6 +141,9 @@ def summarize(rows: list[dict], metric: str) -> dict:
   - ``auc`` / ``auc_se``: each seed's mean success over all its evaluations (the area under its success
     curve over the run's length, in [0, 1]), mean and standard error over seeds;
   - ``steps_to_target``: steps until the mean curve first reaches `TARGET` (None: never);
+  - ``seed_target`` / ``seed_target_se`` / ``seed_target_n``: each seed's first evaluation at or above
+    `TARGET`, mean and standard error over seeds, a seed that never gets there counted at its last
+    evaluation's steps (censored, so the mean is a lower bound when ``seed_target_n`` < seeds);
   - ``full_share`` / ``full_seeds``: the share (count) of seeds with `FULL_ROUNDS` consecutive
     evaluations at 1.0, and ``learned`` / ``learned_se``: the steps of the first evaluation of such a
     streak, mean and standard error over those seeds (None when no seed has one).
@@ -149,11 +154,14 @@ def summarize(rows: list[dict], metric: str) -> dict:
     for r in rows:
       if r["ratio"] == ratio and metric in r:
         series.setdefault(r["seed"], []).append((r["chunk"], r["steps"], r[metric]))
-    aucs, learned = [], []
+    aucs, learned, to_target, reached_n = [], [], [], 0
     for s in series.values():
       s = sorted(s)
       values = [v for _, _, v in s]
       aucs.append(float(np.mean(values)))
+      first = next((st for _, st, v in s if v >= TARGET - 1e-9), None)
+      reached_n += first is not None
+      to_target.append(s[-1][1] if first is None else first)
       at = _streak_start(values, FULL_ROUNDS)
       if at is not None:
         learned.append(s[at][1])
@@ -165,6 +173,9 @@ def summarize(rows: list[dict], metric: str) -> dict:
       "auc": float(np.mean(aucs)),
       "auc_se": _se(aucs),
       "steps_to_target": int(steps[reached[0]]) if len(reached) else None,
+      "seed_target": float(np.mean(to_target)),
+      "seed_target_se": _se(to_target),
+      "seed_target_n": reached_n,
       "full_share": len(learned) / len(series),
       "full_seeds": len(learned),
       "learned": float(np.mean(learned)) if learned else None,
@@ -285,6 +296,9 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
             "final": s["final"] if s else None,
             "final_se": s["final_se"] if s else None,
             "steps_to_target": s["steps_to_target"] if s else None,
+            "seed_target": s["seed_target"] if s else None,
+            "seed_target_se": s["seed_target_se"] if s else None,
+            "seed_target_n": s["seed_target_n"] if s else 0,
             "full_share": s["full_share"] if s else None,
             "full_seeds": s["full_seeds"] if s else 0,
             "auc": s["auc"] if s else None,
@@ -302,15 +316,21 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
       color = "black" if label == "baseline" else f"C{round(ratio * 10) % 10}"  # one color per ratio in all panels
       ax.plot(x, m, label=shown, color=color)
       ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
+    for algo in (a for p, a in fig.anchors if p == panel):
+      curve = anchor_curve(algo)
+      if curve is not None:
+        x, m, n = curve
+        label = f"SB3 {algo.upper()} on the real FetchReach-v4 ({n} seed{'s' if n > 1 else ''})"
+        ax.plot(x, m, color="0.55", linestyle="--", marker=".", label=label)
     ax.set_title(panel)
     ax.set_xlabel("training steps")
     ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g}k" if x else "0"))
     ax.set_ylabel("success rate" + (" (any of the evaluation episodes)" if fig.metric == "eval_any_success" else ""))
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    if lines:
-      ax.legend(loc="lower right")
-    else:
+    if ax.get_legend_handles_labels()[0]:
+      ax.legend(loc="lower right", fontsize=8)
+    if not lines:
       ax.text(
         0.5,
         0.5,
@@ -334,13 +354,34 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   return png, md, table
 
 
+ANCHOR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "anchors")
+
+
+def anchor_curve(algo: str, folder: str = ANCHOR_DIR):
+  """Stable-Baselines3's greedy success on Gymnasium-Robotics' FetchReach-v4 (``real_<algo>_seed*.json``
+  of `benchmarks/anchors/sb3.py`): (steps, mean over seeds, seeds) at the evaluations all seeds have,
+  or None when there is none."""
+  import glob
+
+  runs = []
+  for path in sorted(glob.glob(os.path.join(folder, f"real_{algo}_seed*.json"))):
+    with open(path) as f:
+      runs.append({e["step"]: e["success"] for e in json.load(f)["evals"]})
+  if not runs:
+    return None
+  steps = sorted(set.intersection(*(set(r) for r in runs)))
+  return np.array(steps), np.array([np.mean([r[st] for r in runs]) for st in steps]), len(runs)
+
+
 def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
   lines = [
     f"## {fig.title}",
     "",
     f"Metric `{fig.metric}`; ± is the standard error across seeds. Final: the last evaluation. "
     "AUC: each seed's mean success over all evaluations (area under its curve, 0 to 1). "
-    f"Steps to {TARGET:.0%}: first evaluation where the mean over seeds reaches it. Reaching 100 %: "
+    f"Steps to {TARGET:.0%}: first evaluation where the mean over seeds reaches it; per seed: each seed's "
+    "first evaluation at it, mean ± standard error, a seed that never reaches it counted at the run's end "
+    "(how many reach it in brackets). Reaching 100 %: "
     f"success 1.0 in {FULL_ROUNDS} consecutive evaluations; steps to 100 %: where that streak begins, "
     "over the seeds that reach it. Wall-clock: the arm's whole program (all its ratios), "
     "compile included.",
@@ -355,9 +396,9 @@ def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
       "",
     ]
   lines += [
-    "| arm | seeds | final success | AUC | steps to 90 % | seeds reaching 100 % | steps to 100 % "
-    "| wall-clock | device |",
-    "|---|---|---|---|---|---|---|---|---|",
+    "| arm | seeds | final success | AUC | steps to 90 % | steps to 90 % per seed | seeds reaching 100 % "
+    "| steps to 100 % | wall-clock | device |",
+    "|---|---|---|---|---|---|---|---|---|---|",
   ]
   for t in table:
     seeds = f"{t['seeds']} / {t['seeds_run']}" if fig.hit_within is not None else f"{t['seeds']}"
@@ -365,6 +406,9 @@ def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
       seeds += f" (fewer than {fig.keep})"
     final = "–" if t["final"] is None else f"{t['final']:.3f} ± {t['final_se']:.3f}"
     reach = "never" if t["steps_to_target"] is None else f"{t['steps_to_target']:,}"
+    per_seed = "–"
+    if t["seed_target"] is not None:
+      per_seed = f"{t['seed_target']:,.0f} ± {t['seed_target_se']:,.0f} ({t['seed_target_n']}/{t['seeds']})"
     if t["final"] is None:
       reach = "–"
     full = "–" if t["full_share"] is None else f"{t['full_share']:.0%} ({t['full_seeds']}/{t['seeds']})"
@@ -372,7 +416,8 @@ def markdown(fig: Figure, table: list[dict], missing: list[str] = ()) -> str:
     learned = "–" if t["learned"] is None else f"{t['learned']:,.0f} ± {t['learned_se']:,.0f}"
     wall = "–" if t["wall_s"] is None else f"{t['wall_s']:.0f} s"
     lines.append(
-      f"| {t['arm']} | {seeds} | {final} | {auc} | {reach} | {full} | {learned} | {wall} | {t['device'] or '–'} |"
+      f"| {t['arm']} | {seeds} | {final} | {auc} | {reach} | {per_seed} | {full} | {learned} | {wall} "
+      f"| {t['device'] or '–'} |"
     )
   if missing:
     lines += ["", "No metrics yet for: " + ", ".join(missing)]

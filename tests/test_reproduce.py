@@ -4,6 +4,7 @@ import glob
 import json
 import os
 
+import numpy as np
 import pytest
 
 from mjx_starts import config, reproduce
@@ -33,14 +34,15 @@ def test_every_paper_config_loads():
 
 def test_paper_settings():
   ppo = config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_episodic.yaml"))
-  assert (ppo.num_seeds, ppo.ratios, ppo.ppo.learning_rate, ppo.eval.episodes) == (10, (0.1, 0.2, 0.4, 0.6), 1e-4, 1)
+  assert (ppo.num_seeds, ppo.ratios, ppo.ppo.learning_rate, ppo.eval.episodes) == (10, (0.1, 0.2, 0.4, 0.6), 1e-4, 20)
+  assert (ppo.ppo.deterministic_eval, ppo.ppo.value_clip) == (False, False)  # PPO's evaluation samples (paper)
   assert (ppo.starts.buffer, ppo.starts.num_main, ppo.starts.num_sub, ppo.starts.start_after) == (
     "episodic",
     100,
     10,
     10_000,
   )
-  assert (ppo.total_steps, ppo.eval.every) == (300_000, 2000)  # one evaluation per 2,000-step rollout
+  assert (ppo.total_steps, ppo.eval.every) == (300_000, 4000)  # the paper's 1 episode / 200 steps, pooled
   for r in ppo.ratios:  # the slot ratios are exact
     assert (r * ppo.ppo.num_envs) == round(r * ppo.ppo.num_envs)
   ddpg = config.load(os.path.join(PAPER, "fig2_fetch_reach_ddpg_episodic.yaml"))
@@ -134,9 +136,21 @@ def test_fig2_table_and_png_from_hand_made_metrics(tmp_path):
   assert (by["PPO episodic 10%"]["auc"], by["PPO episodic 10%"]["learned"]) == (pytest.approx(1 / 12), None)
   assert (by["PPO episodic 60%"]["learned"], by["PPO episodic 60%"]["learned_se"]) == (15_000, pytest.approx(5_000))
   md = open(os.path.join(out, "fig2.md")).read()
-  assert "| PPO baseline | 2 | 1.000 ± 0.000 | 0.667 ± 0.167 | 30,000 | 50% (1/2) | 20,000 ± 0 | 12 s | cpu |" in md
-  assert "| PPO episodic 10% | 2 | 0.500 ± 0.500 | 0.083 ± 0.083 | never | 0% (0/2) | – | – | – |" in md
-  assert "| PPO episodic 60% | 3 | 0.667 ± 0.333 | 0.722 ± 0.200 | 40,000 | 67% (2/3) | 15,000 ± 5,000 | – | – |" in md
+  # per seed to 90 %: baseline 30k and 20k; 10 %: never (censored at 60k) and 60k; 60 %: 10k, 20k, 40k
+  assert (by["PPO baseline"]["seed_target"], by["PPO baseline"]["seed_target_se"]) == pytest.approx((25_000, 5_000))
+  assert (by["PPO episodic 10%"]["seed_target"], by["PPO episodic 10%"]["seed_target_n"]) == (60_000, 1)
+  assert by["PPO episodic 60%"]["seed_target_se"] == pytest.approx(np.std([10e3, 20e3, 40e3], ddof=1) / np.sqrt(3))
+  assert (
+    "| PPO baseline | 2 | 1.000 ± 0.000 | 0.667 ± 0.167 | 30,000 | 25,000 ± 5,000 (2/2) | 50% (1/2) | 20,000 ± 0 "
+    "| 12 s | cpu |" in md
+  )
+  assert (
+    "| PPO episodic 10% | 2 | 0.500 ± 0.500 | 0.083 ± 0.083 | never | 60,000 ± 0 (1/2) | 0% (0/2) | – | – | – |" in md
+  )
+  assert (
+    "| PPO episodic 60% | 3 | 0.667 ± 0.333 | 0.722 ± 0.200 | 40,000 | 23,333 ± 8,819 (3/3) | 67% (2/3) "
+    "| 15,000 ± 5,000 | – | – |" in md
+  )
   assert "No metrics yet for: fig2_fetch_reach_ddpg_baseline, fig2_fetch_reach_ddpg_episodic" in md
 
 
@@ -194,11 +208,12 @@ def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   )
   text = open(md).read()
   assert (
-    "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 0.750 ± 0.083 | 75,000 | 50% (1/2) | 50,000 ± 0 |" in text
+    "| PPO baseline | 2 / 3 (fewer than 42) | 1.000 ± 0.000 | 0.750 ± 0.083 | 75,000 | 62,500 ± 12,500 (2/2) "
+    "| 50% (1/2) | 50,000 ± 0 |" in text
   )
   assert (
-    "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 0.833 ± 0.000 | 50,000 | 100% (3/3) | 50,000 ± 0 |"
-    in text
+    "| PPO episodic 40% | 3 / 4 (fewer than 42) | 1.000 ± 0.000 | 0.833 ± 0.000 | 50,000 | 50,000 ± 0 (3/3) "
+    "| 100% (3/3) | 50,000 ± 0 |" in text
   )
 
 
@@ -287,3 +302,12 @@ def test_fig3_configs_run_the_seeds_their_measured_hit_rate_needs():
     hits, measured = int(m.group(1)), int(m.group(2))
     cfg = config.load(path)
     assert cfg.num_seeds == reproduce.seeds_needed(hits, measured) > 42, name
+
+
+def test_anchor_curve_is_the_mean_over_seeds_at_their_common_evaluations(tmp_path):
+  for seed, evals in enumerate([{0: 0.0, 10: 0.5, 20: 1.0}, {0: 0.0, 10: 0.0, 20: 0.5, 30: 1.0}]):
+    with open(tmp_path / f"real_ppo_seed{seed}.json", "w") as f:
+      json.dump({"evals": [{"step": k, "success": v} for k, v in evals.items()]}, f)
+  steps, mean, n = reproduce.anchor_curve("ppo", str(tmp_path))
+  assert (steps.tolist(), mean.tolist(), n) == ([0, 10, 20], [0.0, 0.25, 0.75], 2)
+  assert reproduce.anchor_curve("ddpg", str(tmp_path)) is None

@@ -9,6 +9,7 @@ import chex
 import jax
 import numpy as np
 import pytest
+from tiny import PPO_CHECKPOINTED as TINY
 
 import mjx_starts
 from mjx_starts import checkpoint, config, runner
@@ -151,25 +152,6 @@ def test_checkpoint_from_before_the_metadata(tmp_path):
   _assert_identical(state, _state(3))
   with pytest.raises(checkpoint.IncompatibleCheckpoint, match="earlier mjx_starts that recorded neither .* holds 6"):
     checkpoint.restore(str(d), _state(0, extra=np.zeros(2)))
-
-
-TINY = (
-  "env=point_mass",
-  "total_steps=2048",
-  "eval.every=1024",
-  "eval.episodes=2",
-  "ppo.num_envs=8",
-  "ppo.unroll_length=16",
-  "ppo.num_minibatches=2",
-  "ppo.update_epochs=1",
-  "ppo.hidden=[8]",
-  "starts.buffer=flat",
-  "starts.ratio=0.25",
-  "starts.capacity=64",
-  "starts.min_fill=8",
-  "checkpoint_every=1",
-  "name=run",
-)
 
 
 def test_resume_end_to_end(tmp_path, capsys):

@@ -4,25 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny import DDPG as TINY
 
 import envs
 from mjx_starts import config, ddpg
-
-TINY = (
-  "env=point_mass",
-  "agent=ddpg",
-  "total_steps=8000",
-  "eval.every=2000",
-  "eval.episodes=8",
-  "ddpg.num_envs=4",
-  "ddpg.steps_per_update=10",
-  "ddpg.updates_per_step=10",
-  "ddpg.hidden=[32,32,32]",
-  "ddpg.batch_size=64",
-  "ddpg.warmup_steps=500",
-  "ddpg.replay_capacity=10000",
-)
-
 
 # The DDPG before the SB3-style defaults: what the parameter-noise tests exercise.
 PARAM_NOISE = ddpg.PARAM_NOISE_OVERRIDES

@@ -124,7 +124,12 @@ def test_blocked_gripper_ignores_the_finger_action(env):
     state = env.reset(jax.random.PRNGKey(0))
     acts = jax.random.uniform(jax.random.PRNGKey(1), (20, 4), minval=-1.0, maxval=1.0)
     acts = acts.at[:, 3].set(sign)
-    return jax.lax.scan(lambda s, a: (env.step(s, a), env.step(s, a).obs), state, acts)[1]
+
+    def body(s, a):
+      s = env.step(s, a)
+      return s, s.obs
+
+    return jax.lax.scan(body, state, acts)[1]
 
   opened, closed = np.asarray(run(1.0)), np.asarray(run(-1.0))
   np.testing.assert_array_equal(opened, closed)
@@ -138,41 +143,50 @@ REAL_HELD = (0.0305, 0.0334, 0.0330, 0.0330, 0.0330)
 REAL_ONCE = (0.0302, 0.0026)
 
 
-def _displacements(env, actions):
-  state = env.reset(jax.random.PRNGKey(0))
-  grips = [np.asarray(state.obs[:3])]
-  for a in actions:
-    state = env.step(state, jnp.asarray(a, jnp.float32))
-    grips.append(np.asarray(state.obs[:3]))
-  return np.diff(np.stack(grips), axis=0), state
+@pytest.fixture(scope="module")
+def displacements(env):
+  """`displacements(actions [5, 4])` -> (per-step gripper displacement [5, 3], final state), one compile."""
+
+  @jax.jit
+  def run(actions):
+    state = env.reset(jax.random.PRNGKey(0))
+
+    def body(s, a):
+      s = env.step(s, a)
+      return s, s.obs[:3]
+
+    final, grips = jax.lax.scan(body, state, actions)
+    return jnp.diff(jnp.concatenate([state.obs[None, :3], grips]), axis=0), final
+
+  return lambda actions: jax.tree.map(np.asarray, run(jnp.asarray(actions, jnp.float32)))
 
 
-def test_step_response_matches_the_real_fetch_reach(env):
+def test_step_response_matches_the_real_fetch_reach(displacements):
   """Within 5 % of the real env at each of the first 5 steps of a held full action, on every axis and
   both signs; one full action then zeros moves it as the real one does (within 5 % and 0.5 mm)."""
   for axis in range(3):
     for sign in (1.0, -1.0):
       a = np.zeros(4)
       a[axis] = sign
-      d, _ = _displacements(env, [a] * 5)
+      d, _ = displacements([a] * 5)
       np.testing.assert_allclose(sign * d[:, axis], REAL_HELD, rtol=0.05)
       assert np.all(np.delete(d, axis, axis=1) == 0.0)
-  d, _ = _displacements(env, [[1, 0, 0, 0]] + [[0, 0, 0, 0]] * 4)
+  d, _ = displacements([[1, 0, 0, 0]] + [[0, 0, 0, 0]] * 4)
   np.testing.assert_allclose(d[0, 0], REAL_ONCE[0], rtol=0.05)
   assert abs(d[1, 0] - REAL_ONCE[1]) < 5e-4 and np.all(np.abs(d[2:, 0]) < 5e-4)
 
 
-def test_observation_reads_the_state_after_the_step(env):
+def test_observation_reads_the_state_after_the_step(env, displacements):
   """The gripper position is the site's after the last substep (``mjx.forward`` of the returned state),
   the velocity entries are ``qvel x dt``, and the start is Gym's initial gripper position."""
   from mujoco import mjx
 
-  _, state = _displacements(env, [[1, -0.5, 0.3, 0]] * 3)
-  data = mjx.forward(env.sys, state.pipeline_state)
+  _, state = displacements([[1, -0.5, 0.3, 0]] * 5)
+  data = jax.jit(mjx.forward)(env.sys, state.pipeline_state)
   site = np.asarray(data.site_xpos[env.mj_model.site("grip").id])
   np.testing.assert_allclose(np.asarray(state.obs[:3]), site, atol=1e-6)
   np.testing.assert_allclose(np.asarray(state.obs[5:8]), np.asarray(data.qvel[:3]) * env.dt, atol=1e-7)
   dist = np.linalg.norm(site - np.asarray(state.info["goal"]))
   np.testing.assert_allclose(float(state.metrics["distance"]), dist, atol=1e-6)
-  start = np.asarray(env.reset(jax.random.PRNGKey(0)).obs[:3])
+  start = np.asarray(jax.jit(env.reset)(jax.random.PRNGKey(0)).obs[:3])
   np.testing.assert_allclose(start, (1.3418, 0.7491, 0.5347), atol=1e-6)

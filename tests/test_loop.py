@@ -14,6 +14,7 @@ import os
 import jax
 import numpy as np
 import pytest
+from tiny import DDPG_EPISODIC, PPO_FLAT, PPO_PARITY
 
 import envs
 from mjx_starts import config, ddpg, loop, ppo
@@ -22,62 +23,6 @@ PINNED_HERE = pytest.mark.skipif(
   jax.default_backend() != "cpu" or jax.__version__ != "0.10.2", reason="values pinned on XLA:CPU of jax 0.10.2"
 )
 
-PPO_FLAT = (
-  "env=point_mass",
-  "total_steps=1024",
-  "eval.every=512",
-  "eval.episodes=2",
-  "ppo.num_envs=4",
-  "ppo.unroll_length=32",
-  "ppo.num_minibatches=2",
-  "ppo.update_epochs=2",
-  "ppo.hidden=[8,8]",
-  "starts.buffer=flat",
-  "starts.ratio=0.25",
-  "starts.horizon=5",
-  "starts.prioritized=true",
-  "starts.capacity=64",
-  "starts.min_fill=8",
-)
-PPO_PARITY = (
-  "env=point_mass",
-  "total_steps=512",
-  "eval.every=256",
-  "eval.episodes=2",
-  "ppo.num_envs=4",
-  "ppo.unroll_length=16",
-  "ppo.num_minibatches=2",
-  "ppo.update_epochs=2",
-  "ppo.policy_hidden=[8,8]",
-  "ppo.value_hidden=[8]",
-  "ppo.activation=swish",
-  "ppo.distribution=tanh_normal",
-  "ppo.obs_stats_update=before",
-  "ppo.gae_segment=4",
-  "ppo.truncation=mask",
-  "ppo.advantage=td_lambda",
-  "ppo.recompute_advantages=true",
-)
-DDPG_EPISODIC = (
-  "env=point_mass",
-  "agent=ddpg",
-  "total_steps=800",
-  "eval.every=400",
-  "eval.episodes=2",
-  "ddpg.num_envs=4",
-  "ddpg.steps_per_update=10",
-  "ddpg.updates_per_step=2",
-  "ddpg.hidden=[8,8,8]",
-  "ddpg.batch_size=16",
-  "ddpg.warmup_steps=40",
-  "ddpg.replay_capacity=512",
-  "ddpg.adapt_every=2",
-  "starts.buffer=episodic",
-  "starts.ratio=0.25",
-  "starts.num_main=4",
-  "starts.num_sub=2",
-  "starts.min_fill=1",
-)
 # The DDPG as the pin was taken (before the SB3-style defaults): parameter noise, orthogonal, layer-normed actor.
 DDPG_PARAM_NOISE = DDPG_EPISODIC + ddpg.PARAM_NOISE_OVERRIDES
 

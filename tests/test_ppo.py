@@ -7,28 +7,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny import PPO as TINY
 
 import envs
 from mjx_starts import checkpoint, config, distributions, ppo, runner
-
-TINY = (
-  "env=point_mass",
-  "total_steps=8192",
-  "eval.every=2048",
-  "eval.episodes=4",
-  "ppo.num_envs=8",
-  "ppo.unroll_length=32",
-  "ppo.num_minibatches=4",
-  "ppo.update_epochs=2",
-  "ppo.learning_rate=0.003",
-  "ppo.hidden=[16,16]",
-  "starts.buffer=flat",
-  "starts.ratio=0.25",
-  "starts.horizon=5",
-  "starts.prioritized=true",
-  "starts.capacity=256",
-  "starts.min_fill=16",
-)
 
 
 def test_gae_bootstraps_truncations_and_cuts_terminations():

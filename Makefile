@@ -10,14 +10,18 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $(STAMP)
 
-.PHONY: install train test lint format bench anchors
+.PHONY: install train test test-all lint format bench anchors
 install: $(STAMP)
 
 train: $(STAMP)
 	$(BIN)/python train.py $(ARGS)
 
+# The quick suite (no `slow` end-to-end runs), one pytest worker per core; `make test-all` is what CI runs.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q $(ARGS)
+	$(BIN)/python -m pytest -q -n auto --dist loadfile $(ARGS)
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q -n auto --dist loadfile -m 'not heavy' $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .

@@ -2,7 +2,7 @@
 
 The fast tests check the plumbing every part shares (summary and tarball per part, at most 8 files back,
 the orbax stand-in, carrying a call's results into the next); the slow ones run each part at its dry
-sizes (minutes each on 2 cores: `pytest -m slow tests/test_gpu_parts.py`).
+sizes (minutes each on 2 cores: `pytest -m heavy tests/test_gpu_parts.py`).
 """
 
 import importlib.util
@@ -221,7 +221,7 @@ def test_pack_keeps_at_most_eight_files(tmp_path):
 
 
 # --- slow: each part at its dry sizes ---------------------------------------------------------------------
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_dry_micro(tmp_path):
   _, files = run_dry(tmp_path, "micro")
   s = check_part(files, "micro")
@@ -231,7 +231,7 @@ def test_dry_micro(tmp_path):
   assert any("env steps/s" in line for line in s["result"]["restarts"]["output"])
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 @pytest.mark.parametrize("which", ["ours", "brax"])
 def test_dry_learn(tmp_path, which):
   _, files = run_dry(tmp_path, f"learn-{which}")
@@ -245,7 +245,7 @@ def test_dry_learn(tmp_path, which):
   assert {f"learn/{which}.json", f"learn/{which}.png"} <= set(members(files[f"learn-{which}.tgz"]))
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_dry_throughput(tmp_path):
   _, files = run_dry(tmp_path, "throughput")
   s = check_part(files, "throughput")
@@ -255,7 +255,7 @@ def test_dry_throughput(tmp_path):
   assert set(r["ratios"]) == {"b/d", "wall(b)/wall(d)", "c/b", "b/a"}
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_dry_fig3_stops_at_the_deadline_resumes_warm_and_carries_in_cold(tmp_path):
   """The baseline arm stopped after one chunk (as at a deadline) saves its state; the next call on the same
   (warm) folders resumes it to its end, each chunk logged once; a cold call with the returned tarball
@@ -286,7 +286,7 @@ def test_dry_fig3_stops_at_the_deadline_resumes_warm_and_carries_in_cold(tmp_pat
   assert files["fig3-baseline.json"]["result"]["carried_in"]
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_dry_fig4_two_variants(tmp_path):
   _, files = run_dry(tmp_path, "fig4-halfcheetah", VARIANTS="baseline prioritized_h10")
   s = check_part(files, "fig4-halfcheetah")

@@ -217,7 +217,7 @@ def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   )
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_run_path_tiny_end_to_end(tmp_path):
   """Both Thrower arms through runner.run at toy size, then a resumed call that has nothing left to do."""
   out = str(tmp_path)

@@ -4,6 +4,7 @@ Without arguments it runs the small default (PPO on PointMass, a few minutes on 
 """
 
 import argparse
+import os
 import sys
 
 from mjx_starts import runtime
@@ -30,7 +31,7 @@ def main(argv=None):
     import jax
 
     jax.distributed.initialize()
-  from mjx_starts import checkpoint, config, runner
+  from mjx_starts import checkpoint, config, plots, runner, summary
 
   try:
     cfg = config.load(args.config, tuple(args.overrides))
@@ -44,7 +45,11 @@ def main(argv=None):
     parser.exit(3, f"stopped: {e}\n")
   except checkpoint.CheckpointError as e:
     parser.exit(5, f"resume: {e}\n")
-  print(f"done in {wall:.0f} s: {folder}/metrics.jsonl, {folder}/curves.png")
+  print(f"done in {wall:.0f} s: {folder}/metrics.jsonl")
+  table = summary.arms(plots.load(os.path.join(folder, "metrics.jsonl")))
+  if table:
+    print(summary.format_table(table, buffer=None if cfg.starts.buffer == "none" else cfg.starts.buffer))
+  print(f"curves: {folder}/curves.png")
 
 
 if __name__ == "__main__":

@@ -154,6 +154,7 @@ def test_checkpoint_from_before_the_metadata(tmp_path):
     checkpoint.restore(str(d), _state(0, extra=np.zeros(2)))
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_resume_end_to_end(tmp_path, capsys):
   """train.py --resume over a truncated newest checkpoint continues from the one before, to the same
   metrics bit for bit; over a checkpoint of another structure it exits 5 with the message."""

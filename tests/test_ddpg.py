@@ -283,6 +283,7 @@ def test_gaussian_exploration_is_clipped_mean_plus_noise_and_uniform_in_warmup()
   assert float(ts1.noise_scale) == pytest.approx(0.2)
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_fetch_reach_learns_with_the_paper_config_and_not_with_the_earlier_parameter_noise():
   """Within 24k steps on FetchReach, the Figure 2 DDPG config reaches 100 % greedy success in one of two
   seeds (0.3 and 1.0 measured) and the earlier DDPG (Baselines' parameter noise on an orthogonal,

@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from mjx_starts import runtime
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -42,6 +44,7 @@ def _python(code: str, timeout: float = 300, **env) -> subprocess.CompletedProce
   )
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_own_script_is_fast_without_configure():
   """The flags come from `import envs` alone. With them this takes ~15-30 s on 2 cores (without
   them, the issue's 256-env version ran past 600 s)."""

@@ -12,6 +12,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 from mjx_starts import runtime
 
@@ -55,6 +56,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_sharded_sweeps_and_data_parallel_envs_equal_one_device_runs():
   env = dict(
     os.environ, XLA_FLAGS=runtime.xla_flags(extra={"xla_force_host_platform_device_count": "4"}), JAX_PLATFORMS="cpu"

@@ -144,6 +144,7 @@ def _algo(extra):
   return ddpg.make(cfg, envs.make(cfg.env))
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_tiny_run_improves_its_greedy_return():
   ts, m = jax.jit(_algo(LEARN).train)(jax.random.PRNGKey(0))
   ret = np.asarray(m["eval_return"])
@@ -153,6 +154,7 @@ def test_tiny_run_improves_its_greedy_return():
   assert np.all(np.isfinite(np.asarray(m["critic_loss"])))
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_vmapped_seeds_equal_single_runs():
   """`jax.vmap(train)` over 2 seeds equals `train` per seed, up to float reassociation.
 
@@ -177,6 +179,7 @@ def test_vmapped_seeds_equal_single_runs():
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
   """2 chunks, stop, resume 2 chunks == 4 chunks straight: replay, noise scale, start buffer, RNG."""
   import json

@@ -55,6 +55,7 @@ def test_value_loss_clips_around_the_rollout_value_as_baselines_ppo2():
   )
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_resume_equals_straight_run_bit_for_bit(sweep_run):
   out, cfg = sweep_run
   resumed, straight = _rows(out / "resumed" / "metrics.jsonl"), _rows(out / "straight" / "metrics.jsonl")
@@ -70,6 +71,7 @@ def test_resume_equals_straight_run_bit_for_bit(sweep_run):
     np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_vmapped_seeds_equal_runs_made_one_by_one(sweep_run):
   out, _ = sweep_run
   swept = _rows(out / "straight" / "metrics.jsonl")
@@ -85,6 +87,7 @@ def test_vmapped_seeds_equal_runs_made_one_by_one(sweep_run):
         np.testing.assert_allclose(a[k], b[k], rtol=1e-5, atol=1e-6, err_msg=k)
 
 
+@pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
   out, _ = sweep_run
   rows = _rows(out / "straight" / "metrics.jsonl")

@@ -1,12 +1,17 @@
-# The small default (`python train.py`): PPO on PointMass, about 3 minutes on 2 CPU cores.
-# One vmapped program runs 2 seeds x 2 start ratios: 0 (the baseline) and 10 % from a flat
-# TD-prioritized start buffer with horizon 10. 30 envs, so that 10 % is exactly 3 buffer slots.
+# The small default (`make train`, `python train.py`): the paper's effect in a few minutes on 2 CPU cores.
+# Env point_mass_far (envs/point_mass.py, "Variants"): sparse reward (-1 per step, 0 within 0.1 of the goal),
+# a start near the left wall 0.9 from a fixed goal, walls instead of termination, heavy damping, 50 steps;
+# success = at the goal at the last step, evaluated from the original start only. One vmapped program runs
+# 5 seeds x 2 arms: ratio 0 (the baseline) and 40 % of the 30 env slots (12) restarting from a flat
+# TD-prioritized start buffer of visited states (horizon 25). PPO: 10 epochs of 30 minibatches of 64 per
+# rollout of 1,920 steps, lr 1e-3, entropy 0.02. Measured on 5 fresh runs: benchmarks/README.md, "Default demo".
 name: default
-env: point_mass
+env: point_mass_far
 agent: ppo
-total_steps: 500000
-num_seeds: 2
-ratios: [0.0, 0.1]
-eval: {every: 20000, episodes: 16}
-ppo: {num_envs: 30, unroll_length: 64, num_minibatches: 8, update_epochs: 4, learning_rate: 0.001}
-starts: {buffer: flat, horizon: 10, prioritized: true, capacity: 4096, store_every: 4}
+total_steps: 230400
+num_seeds: 5
+ratios: [0.0, 0.4]
+eval: {every: 19200, episodes: 16}
+ppo: {num_envs: 30, unroll_length: 64, num_minibatches: 30, update_epochs: 10, learning_rate: 0.001,
+      entropy_coef: 0.02}
+starts: {buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}

@@ -18,6 +18,22 @@ _runtime.apply_on_import()
 _REGISTRY = {
   "point_mass": ("envs.point_mass", "PointMass", 50, {}),
   "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
+  # the `make train` demo: sparse, walls, a fixed start 0.8 from a fixed goal (envs/point_mass.py, "Variants")
+  "point_mass_far": (
+    "envs.point_mass",
+    "PointMass",
+    50,
+    {
+      "sparse": True,
+      "walls": True,
+      "n_frames": 4,
+      "damping": 2.0,
+      "start": (-0.8, 0.0),
+      "start_noise": 0.05,
+      "goal": (0.1, 0.0),
+      "goal_noise": 0.0,
+    },
+  ),
   "fetch_reach": ("envs.fetch_reach", "FetchReach", 50, {}),
   "fetch_reach_joints": ("envs.fetch_reach_joints", "FetchReachJoints", 50, {}),
   "thrower": ("envs.thrower", "Thrower", 100, {}),

@@ -16,12 +16,13 @@ install: $(STAMP)
 train: $(STAMP)
 	$(BIN)/python train.py $(ARGS)
 
-# The quick suite (no `slow` end-to-end runs), one pytest worker per core; `make test-all` is what CI runs.
+# The quick suite (no `slow` end-to-end runs), one pytest worker per core, compiled at XLA's optimisation
+# level 0 (tests/conftest.py); `make test-all` is what CI runs: everything but `heavy`, at XLA's own level.
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile $(ARGS)
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile -m 'not heavy' $(ARGS)
+	MJX_STARTS_TEST_XLA_OPT=default $(BIN)/python -m pytest -q -n auto --dist loadfile -m 'not heavy' $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .

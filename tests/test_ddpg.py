@@ -224,12 +224,16 @@ def test_output_init_sets_the_initial_q_and_action_scale():
   act = jax.random.uniform(jax.random.PRNGKey(1), (1024, 4), minval=-1.0, maxval=1.0)
   q_std, mu_abs = {}, {}
   for init in ("default", "uniform"):
-    stds, mus = [], []
-    for seed in range(4):
-      critic, actor = ddpg.Critic((64, 64, 64), out_init=init), ddpg.Actor((64, 64, 64), 4, out_init=init)
-      stds.append(float(jnp.std(critic.apply(critic.init(jax.random.PRNGKey(seed), obs, act), obs, act))))
-      mus.append(float(jnp.abs(actor.apply(actor.init(jax.random.PRNGKey(seed), obs), obs)).mean()))
-    q_std[init], mu_abs[init] = np.mean(stds), np.mean(mus)
+    critic, actor = ddpg.Critic((64, 64, 64), out_init=init), ddpg.Actor((64, 64, 64), 4, out_init=init)
+
+    @jax.jit
+    @jax.vmap
+    def scales(key):  # one compiled program for the 4 seeds (eager flax init is slow op by op)
+      q = critic.apply(critic.init(key, obs, act), obs, act)
+      return jnp.std(q), jnp.abs(actor.apply(actor.init(key, obs), obs)).mean()
+
+    stds, mus = scales(jax.vmap(jax.random.PRNGKey)(jnp.arange(4)))
+    q_std[init], mu_abs[init] = float(stds.mean()), float(mus.mean())
   assert q_std["default"] > 0.2 and q_std["uniform"] < 0.02, q_std
   assert mu_abs["uniform"] < 0.01, mu_abs
 

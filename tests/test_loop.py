@@ -2,7 +2,8 @@
 and final states.
 
 The pins guard refactors of the loop and the agents: `jax.jit(algo.train)` of a tiny run must
-give these exact values (float32, XLA:CPU of jaxlib 0.10.2). The readable part is each chunk's
+give these exact values (float32, XLA:CPU of jaxlib 0.10.2), one set per XLA backend optimisation level
+(`0`, the quick suite's, and XLA's `default`, `make test-all`'s: tests/conftest.py). The readable part is each chunk's
 evaluation return and training steps; the digest covers every metric and every leaf of the final
 training state (dtypes and shapes included). A change here is a change of behaviour; on another
 CPU or jaxlib, XLA may round differently: rerun this file with `PIN_PRINT=1` to see the new values.
@@ -22,6 +23,16 @@ from mjx_starts import config, ddpg, loop, ppo
 PINNED_HERE = pytest.mark.skipif(
   jax.default_backend() != "cpu" or jax.__version__ != "0.10.2", reason="values pinned on XLA:CPU of jax 0.10.2"
 )
+
+
+def _opt_level() -> str:
+  """XLA:CPU's backend optimisation level in force: '0' (the quick suite's, tests/conftest.py) or 'default'."""
+  for flag in os.environ.get("XLA_FLAGS", "").split():
+    name, _, value = flag.lstrip("-").partition("=")
+    if name == "xla_backend_optimization_level":
+      return value
+  return "default"
+
 
 # The DDPG as the pin was taken (before the SB3-style defaults): parameter noise, orthogonal, layer-normed actor.
 DDPG_PARAM_NOISE = DDPG_EPISODIC + ddpg.PARAM_NOISE_OVERRIDES
@@ -82,34 +93,61 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
       ppo,
       PPO_FLAT,
       {
-        "eval_return": [-21.938209533691406, -24.91103744506836],
-        "steps": [512, 1024],
-        "metrics": "44841f0dda4b23f65021ad73eaeb108d8eaa82ff0debdb21e8a30850725d28d9",
-        "state": "e244ea04ffb1aa34f871dded6a80009f3619a4c604dcde85633de5b8bb8ee89a",
+        "default": {
+          "eval_return": [-21.938209533691406, -24.91103744506836],
+          "steps": [512, 1024],
+          "metrics": "44841f0dda4b23f65021ad73eaeb108d8eaa82ff0debdb21e8a30850725d28d9",
+          "state": "e244ea04ffb1aa34f871dded6a80009f3619a4c604dcde85633de5b8bb8ee89a",
+        },
+        "0": {
+          "eval_return": [-21.93821144104004, -24.91103744506836],
+          "steps": [512, 1024],
+          "metrics": "59d3e3815fb6e541d1be7f99fd9448beae4a28a4cd82d3fbfe668aca00989d10",
+          "state": "e8b0c142c280ad3009ba24577a41d72af5d03f39d8c40c369d6cbaf4c0ebafd3",
+        },
       },
     ),
     (
       ppo,
       PPO_PARITY,
       {
-        "eval_return": [-21.918859481811523, -24.477201461791992],
-        "steps": [256, 512],
-        "metrics": "86b7abb561ded41cc1bb743d26ca1d69369ce261ff571aa6405edc2e57edd389",
-        "state": "17ff42bc25e2dc1e8516fd85a38962090716437b86629a5a506d03bd6ab57403",
+        "default": {
+          "eval_return": [-21.918859481811523, -24.477201461791992],
+          "steps": [256, 512],
+          "metrics": "86b7abb561ded41cc1bb743d26ca1d69369ce261ff571aa6405edc2e57edd389",
+          "state": "17ff42bc25e2dc1e8516fd85a38962090716437b86629a5a506d03bd6ab57403",
+        },
+        "0": {
+          "eval_return": [-21.918859481811523, -24.47719955444336],
+          "steps": [256, 512],
+          "metrics": "f40b83806e4f62afb839ecb8f029b35ab6eea0b70a48f97b08a0caee05c45fd8",
+          "state": "cd36b9aa7cc959daa50dd795b52cf0b7f9685b38ecee7194eb9d29bd99377675",
+        },
       },
     ),
     (
       ddpg,
       DDPG_PARAM_NOISE,
       {
-        "eval_return": [-27.156951904296875, -42.628623962402344],
-        "steps": [400, 800],
-        "metrics": "3db76a4ee30d09bf3e66e32927314150547b4c089c5555089de8af838a2877a5",
-        "state": "d0a6134f4ed412565593efacdfe316ae7aa40be6bf144ad9b258a003702f385b",
+        "default": {
+          "eval_return": [-27.156951904296875, -42.628623962402344],
+          "steps": [400, 800],
+          "metrics": "3db76a4ee30d09bf3e66e32927314150547b4c089c5555089de8af838a2877a5",
+          "state": "d0a6134f4ed412565593efacdfe316ae7aa40be6bf144ad9b258a003702f385b",
+        },
+        "0": {
+          "eval_return": [-27.156951904296875, -42.628623962402344],
+          "steps": [400, 800],
+          "metrics": "6eebd97d59c3fee98a3076ccafde63d76d6b8f3c011dac0fccdc962985a018e9",
+          "state": "ec142805dd77541f6007a9b7852d96fc5471e07b3af13a5919753ef6f7cc70ea",
+        },
       },
     ),
   ],
   ids=["ppo_flat", "ppo_parity", "ddpg_episodic"],
 )
 def test_short_run_gives_exactly_the_pinned_metrics_and_state(agent, overrides, expect):
-  assert _run(agent, overrides) == expect
+  level = _opt_level()
+  if level not in expect:
+    pytest.skip(f"values pinned at XLA backend optimisation levels {sorted(expect)}, not {level}")
+  assert _run(agent, overrides) == expect[level]

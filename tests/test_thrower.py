@@ -159,13 +159,13 @@ def test_snapshot_restore_bit_exact(env, fns):
   assert held.min() == 0.0 and held.max() == 1.0
 
 
-def test_thrower_hard_moves_the_goal_away_and_charges_gyms_torque_cost():
-  easy, hard = envs.make("thrower"), envs.make("thrower_hard")
-  assert hard.episode_length == easy.episode_length == 100
+def test_thrower_hard_moves_the_goal_away_and_charges_gyms_torque_cost(env, fns):
+  easy, hard = env, envs.make("thrower_hard")  # `env` is the registered "thrower": Thrower() with its defaults
+  assert hard.episode_length == envs.make("thrower").episode_length == 100
   assert hard.ctrl_cost == 2e-3 and easy.ctrl_cost == 1e-3
   np.testing.assert_array_equal(np.asarray(hard.goal_center), np.float32([0.55, -0.10]))
-  keys = jax.random.split(jax.random.PRNGKey(7), 2048)
-  s_easy, s_hard = jax.jit(jax.vmap(easy.reset))(keys), jax.jit(jax.vmap(hard.reset))(keys)
+  keys = jax.random.split(jax.random.PRNGKey(7), 4096)  # the shape test_start_is_never_solved compiled
+  s_easy, s_hard = fns[0](keys), jax.jit(jax.vmap(hard.reset))(keys)
   g_easy, g_hard = np.asarray(s_easy.info["goal"][:, :2]), np.asarray(s_hard.info["goal"][:, :2])
   # Same keys, same noise: the hard goal is the easy one moved by the centre shift (-0.1, +0.05).
   np.testing.assert_allclose(g_hard - g_easy, np.broadcast_to([-0.1, 0.05], g_easy.shape), atol=1e-6)
@@ -173,6 +173,6 @@ def test_thrower_hard_moves_the_goal_away_and_charges_gyms_torque_cost():
   far_easy, far_hard = np.linalg.norm(g_easy - cup, axis=1), np.linalg.norm(g_hard - cup, axis=1)
   assert far_hard.mean() > far_easy.mean() + 0.09
   # A held ball pays exactly the torque cost: 2e-3 * |a|^2.
-  s = jax.jit(jax.vmap(hard.step))(s_hard, jnp.full((2048, 7), 0.5))
+  s = jax.jit(jax.vmap(hard.step))(s_hard, jnp.full((4096, 7), 0.5))
   assert np.all(np.asarray(s.info["held"]) == 1)
   np.testing.assert_allclose(np.asarray(s.reward), -2e-3 * 7 * 0.25, rtol=1e-6)

@@ -19,10 +19,10 @@ train: $(STAMP)
 # The quick suite (no `slow` end-to-end runs), one pytest worker per core, compiled at XLA's optimisation
 # level 0 (tests/conftest.py); `make test-all` is what CI runs: everything but `heavy`, at XLA's own level.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile $(ARGS)
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder $(ARGS)
 
 test-all: $(STAMP)
-	MJX_STARTS_TEST_XLA_OPT=default $(BIN)/python -m pytest -q -n auto --dist loadfile -m 'not heavy' $(ARGS)
+	MJX_STARTS_TEST_XLA_OPT=default $(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder -m 'not heavy' $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .

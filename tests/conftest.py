@@ -19,3 +19,24 @@ _level = os.environ.get(OPT_ENV, "0")
 if _level not in ("0", "default"):
   raise SystemExit(f"{OPT_ENV}: got {_level!r}; allowed: 0, default")
 runtime.configure(None if _level == "default" else {"xla_backend_optimization_level": _level})
+
+
+# The heaviest files first (seconds each in `make test` on 2 idle cores, 2026-12-17), so that pytest-xdist's
+# `--dist loadfile`, which hands out files in collection order, does not end with one worker on a long file
+# while the other idles. Files not named keep their order, after these.
+HEAVY_FIRST = (
+  "test_restarts.py",  # 71
+  "test_thrower.py",  # 67
+  "test_loop.py",  # 58
+  "test_ddpg.py",  # 53
+  "test_fetch_reach_joints.py",  # 48
+  "test_fetch_reach.py",  # 33
+  "test_buffers.py",  # 26
+  "test_snapshot.py",  # 23
+  "test_ppo.py",  # 23
+)
+
+
+def pytest_collection_modifyitems(config, items):
+  rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+  items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order

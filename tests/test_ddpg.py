@@ -258,7 +258,7 @@ def test_time_limit_terminal_cuts_the_bootstrap_at_truncations_and_bootstrap_doe
   for mode in ("bootstrap", "terminal"):
     cfg = config.load(None, TINY + (f"ddpg.time_limit={mode}", "ddpg.steps_per_update=100", "ddpg.updates_per_step=1"))
     algo = ddpg.make(cfg, envs.make(cfg.env))
-    ts, m = jax.jit(algo.iterate)(algo.init(jax.random.PRNGKey(0)))
+    ts, m = jax.jit(lambda k: algo.iterate(algo.init(k)))(jax.random.PRNGKey(0))  # eager init: ~700 compiles
     flags = np.asarray(ts.replay.items["terminated"])[: int(ts.replay.count)]
     episodes = float(np.sum(m["train_episodes"]))
     counts[mode] = (flags.sum(), episodes)
@@ -280,7 +280,7 @@ def test_gaussian_exploration_is_clipped_mean_plus_noise_and_uniform_in_warmup()
   )
   cfg = config.load(None, TINY + extra)
   algo = ddpg.make(cfg, envs.make(cfg.env))
-  ts0 = algo.init(jax.random.PRNGKey(0))
+  ts0 = jax.jit(algo.init)(jax.random.PRNGKey(0))  # eagerly, MJX's reset is ~700 op-by-op compiles
   ts1, _ = jax.jit(algo.iterate)(ts0)  # iterations at 0, 400, ... steps: the first is all warm-up
   acts = np.asarray(ts1.replay.items["action"])
   warm, after = acts[:400], acts[400 : int(ts1.replay.count)]

@@ -232,7 +232,7 @@ def test_brax_parity_options_train_one_chunk():
     ),
   )
   algo = ppo.make(cfg, envs.make(cfg.env))
-  ts, m = jax.jit(algo.chunk)(algo.init(jax.random.PRNGKey(0)))
+  ts, m = jax.jit(lambda k: algo.chunk(algo.init(k)))(jax.random.PRNGKey(0))  # eager init: ~700 compiles
   assert int(m["steps"]) == 256
   for k, v in m.items():
     assert np.isfinite(np.asarray(v)).all(), k

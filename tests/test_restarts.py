@@ -236,8 +236,8 @@ def test_first_step_td_errors_become_the_start_states_priorities():
     off, m_off = restarts.refresh_priorities(dataclasses.replace(cfg, refresh_priorities=False), buffer, before, tr, td)
     return rs, restarts.feed_flat(cfg, buffer, buf, tr, td), n, (tr, td, before, buf, off, m, m_off)
 
-  buf = restarts.init_buffer(r, buffer)
-  rs, n, written, stale = r.init(jax.random.PRNGKey(0), buf), 0, 0, 0
+  buf = jax.jit(lambda: restarts.init_buffer(r, buffer))()  # jitted: MJX run eagerly compiles op by op
+  rs, n, written, stale = jax.jit(r.init)(jax.random.PRNGKey(0), buf), 0, 0, 0
   for i in range(10):  # 80 steps: original episodes end at step 49, then buffered ones every 2 steps
     rs, buf, n, (tr, td, before, after, off, m, m_off) = iteration(rs, buf, n, jax.random.PRNGKey(i + 1))
     idx, at = np.asarray(tr["start_index"]).ravel(), np.asarray(tr["start_sampled_at"]).ravel()

@@ -1,4 +1,4 @@
-"""Reference anchor: Stable-Baselines3 DDPG / TD3 / PPO on FetchReach, the real one and ours.
+"""Reference anchor: Stable-Baselines3 DDPG / TD3 / PPO on FetchReach (the real one and ours) and InvertedPendulum.
 
 Run in ``.venv-anchors`` (``make anchors``; mujoco 3.3.7, gymnasium-robotics 1.4.2, SB3 2.9.2, torch CPU):
 
@@ -14,6 +14,11 @@ Envs:
   ``observation``). Starts may be solved (Gym does not resample the goal).
 - ``ours``: ``envs/fetch_reach.py`` replayed on native MuJoCo (``our_fetch_reach.py``; same reset, step,
   reward, goal rule and observation as the MJX env, tested in ``tests/test_anchor_env.py``).
+- ``pendulum``: the dense-reward check, Gymnasium's ``InvertedPendulum-v5`` (+1 per step while the pole is
+  within 0.2 rad, 1,000-step limit, dt 0.04) with its action space narrowed from [-3, 3] to [-1, 1]: Brax's
+  MJX ``inverted_pendulum`` (the same MJCF: gear 100, ctrlrange -3..3, timestep 0.02 x 2 frames) takes our
+  agents' [-1, 1] actions as the control itself, so both cap the force at 1 x gear. Success is not defined
+  (the JSON's success is NaN); the comparison is the greedy return.
 
 Agent (the paper's DDPG settings, no HER): actor and critic 3 x 64 (ReLU, SB3's default), Adam 1e-3,
 batch 256, tau 0.01, gamma 0.99, 50 gradient steps every 100 env steps, 1,000 warm-up steps of uniform
@@ -59,8 +64,21 @@ def make_env(name: str):
     from our_fetch_reach import make_gym_env
 
     return make_gym_env()
+  if name == "pendulum":
+
+    class UnitForce(gym.ActionWrapper):
+      """Actions in [-1, 1] passed on as the control (of Gym's [-3, 3]), as Brax's MJX env takes them."""
+
+      def __init__(self, env):
+        super().__init__(env)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, env.action_space.shape, np.float32)
+
+      def action(self, action):
+        return np.clip(action, -1.0, 1.0)
+
+    return UnitForce(gym.make("InvertedPendulum-v5"))
   if name != "real":
-    raise ValueError(f"--env: got {name!r}; allowed: real, ours")
+    raise ValueError(f"--env: got {name!r}; allowed: real, ours, pendulum")
   with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     import gymnasium_robotics
@@ -89,7 +107,7 @@ def raw_env_rate(name: str, steps: int = 2000) -> float:
   rng = np.random.default_rng(0)
   t0 = time.perf_counter()
   for _ in range(steps):
-    _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+    _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
     if term or trunc:
       env.reset()
   return steps / (time.perf_counter() - t0)
@@ -105,7 +123,7 @@ def evaluate(model, eval_env, episodes: int) -> tuple[float, float]:
       obs, reward, dones, infos = eval_env.step(action)
       ret += float(reward[0])
       done = bool(dones[0])
-    successes.append(float(infos[0]["is_success"]))
+    successes.append(float(infos[0].get("is_success", np.nan)))
     returns.append(ret)
   return float(np.mean(successes)), float(np.mean(returns))
 
@@ -140,14 +158,15 @@ def run(args, seed: int) -> dict:
     gradient_steps=50,
     policy_kwargs=dict(net_arch=dict(pi=[64, 64, 64], qf=[64, 64, 64])),
   )
-  extra = dict(action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)))
+  n_act = train_env.action_space.shape[0]
+  extra = dict(action_noise=NormalActionNoise(np.zeros(n_act), 0.2 * np.ones(n_act)))
   if args.algo == "ppo":
     hparams, extra = dict(learning_rate=1e-4, gamma=0.99), {}
   model = algo("MlpPolicy", train_env, seed=seed, device="cpu", verbose=0, **extra, **hparams)
   path = os.path.join(args.out, f"{args.env}_{args.algo}_seed{seed}.json")
   record = {
     "env": args.env,
-    "real_env_id": "FetchReach-v4" if args.env == "real" else None,
+    "real_env_id": {"real": "FetchReach-v4", "pendulum": "InvertedPendulum-v5 (actions in [-1, 1])"}.get(args.env),
     "algo": args.algo,
     "seed": seed,
     "steps": args.steps,
@@ -218,7 +237,7 @@ def run(args, seed: int) -> dict:
 
 def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-  p.add_argument("--env", choices=["real", "ours"], required=True)
+  p.add_argument("--env", choices=["real", "ours", "pendulum"], required=True)
   p.add_argument("--algo", choices=["ddpg", "td3", "ppo"], default="ddpg")
   p.add_argument("--seeds", type=int, nargs="+", default=[0])
   p.add_argument("--steps", type=int, default=100_000)

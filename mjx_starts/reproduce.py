@@ -454,7 +454,7 @@ def main(argv=None):
   except config_lib.ConfigError as e:
     parser.exit(2, f"config error: {e}\n")
   if not args.plot_only:
-    from mjx_starts import runner
+    from mjx_starts import checkpoint, runner
 
     try:
       run(
@@ -468,6 +468,8 @@ def main(argv=None):
       )
     except runner.NonFiniteError as e:
       parser.exit(3, f"stopped: {e}\n")
+    except checkpoint.CheckpointError as e:  # as train.py: a checkpoint that cannot be resumed, in one line
+      parser.exit(5, f"resume: {e}\n")
   png, md, _ = draw(fig, args.out)
   with open(md) as f:
     print(f.read())

@@ -169,6 +169,18 @@ def test_an_override_for_the_selected_arms_only_is_accepted(tmp_path, capsys):
   assert e.value.code == 2 and "name: cannot be set" in capsys.readouterr().err
 
 
+def test_a_checkpoint_error_ends_reproduce_in_one_line_as_train_does(tmp_path, capsys, monkeypatch):
+  from mjx_starts import checkpoint
+
+  def broken(*args, **kwargs):
+    raise checkpoint.CheckpointError("checkpoint x/2 is unreadable")
+
+  monkeypatch.setattr(reproduce, "run", broken)
+  with pytest.raises(SystemExit) as e:
+    reproduce.main(["fig2", "--out", str(tmp_path), "--only", "ppo_baseline", "--resume", "--no-progress"])
+  assert e.value.code == 5 and capsys.readouterr().err == "resume: checkpoint x/2 is unreadable\n"
+
+
 def test_fig3_filters_seeds_before_the_statistics(tmp_path):
   out = str(tmp_path)
   evals = {(0.0, 0): [0, 0, 1, 1, 1, 1], (0.0, 1): [0, 0, 0, 0, 0, 0], (0.0, 2): [0, 1, 1, 1, 1, 1]}

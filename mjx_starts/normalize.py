@@ -19,7 +19,9 @@ class Stats:
 
 
 def init(size: int) -> Stats:
-  return Stats(mean=jnp.zeros(size), var=jnp.ones(size), count=jnp.asarray(1e-4))
+  return Stats(
+    mean=jnp.zeros(size), var=jnp.ones(size), count=jnp.asarray(1e-4, jnp.float32)
+  )  # not weakly typed, as a restored one is: no recompile on resume
 
 
 def update(stats: Stats, x: jax.Array) -> Stats:

@@ -184,3 +184,21 @@ def test_resume_end_to_end(tmp_path, capsys):
   assert e.value.code == 5
   err = capsys.readouterr().err
   assert "it lacks `obs_stats`" in err and "written by mjx_starts" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("agent", ["ppo", "ddpg"])
+def test_training_states_are_strongly_typed_so_a_restored_one_reuses_the_compiled_chunk(agent):
+  """A restored leaf comes back as a plain (strongly typed) array; a weakly typed leaf in a fresh state
+  (e.g. a count made from a Python float) would give the resumed chunk other input types and a recompile.
+  Traced only (`eval_shape`): nothing is compiled."""
+  from tiny import DDPG_EPISODIC, PPO_FLAT
+
+  import envs
+  from mjx_starts import ddpg, ppo
+
+  module, overrides = {"ppo": (ppo, PPO_FLAT), "ddpg": (ddpg, DDPG_EPISODIC)}[agent]
+  cfg = config.load(None, overrides)
+  algo = module.make(cfg, envs.make(cfg.env))
+  shapes = jax.eval_shape(algo.init, jax.random.PRNGKey(0))
+  weak = [jax.tree_util.keystr(p) for p, x in jax.tree_util.tree_flatten_with_path(shapes)[0] if x.weak_type]
+  assert weak == []

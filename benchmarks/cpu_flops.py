@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 
 
 def gflops(m: int, k: int, n: int, reps: int) -> float:
-  """GFLOP/s of `reps` dependent (m x k) @ (k x n) products (k == n), one core."""
+  """GFLOP/s of `reps` dependent (m x k) @ (k x n) products (k == n) on one XLA device."""
   a = jax.random.normal(jax.random.PRNGKey(0), (m, k), jnp.float32) * 0.01
   w = jax.random.normal(jax.random.PRNGKey(1), (k, n), jnp.float32) / np.sqrt(k)
 

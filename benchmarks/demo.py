@@ -1,6 +1,6 @@
 """The `make train` demo, measured: fresh runs of the default config under other seeds, one table.
 
-  python benchmarks/demo.py --seeds 1000 2000 3000 4000 5000      # 5 runs, one after another
+  python benchmarks/demo.py --seeds 2000 3000 4000 5000 6000      # 5 runs, one after another
   python benchmarks/demo.py --random 20000                        # only the random-policy reach rate
 
 Each run is its own process, `python train.py [--config C] seed=S name=demo_S --no-progress`, run one

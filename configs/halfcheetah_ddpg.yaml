@@ -1,7 +1,8 @@
 # DDPG on Brax's MJX halfcheetah (dense reward): a sanity check of the agent, no start buffer. Meant for the GPU.
-# The DDPG measured against Stable-Baselines3 (README "DDPG": FetchReach, and inverted_pendulum in
-# configs/inverted_pendulum_ddpg.yaml): Gaussian action noise 0.2 after 10,000 uniform-random steps,
-# fan-in init, no layer norm, observations clipped to +-5, no action penalty. (Until 2026-12-17 this
+# The DDPG of the dense-reward check against Stable-Baselines3 (configs/inverted_pendulum_ddpg.yaml, README
+# "DDPG"): Gaussian action noise 0.2 after 10,000 uniform-random steps, fan-in init, no layer norm,
+# observations clipped to +-5, no action penalty (Figure 2's FetchReach configs keep Baselines' HER
+# penalty, action_l2 1.0). (Until 2026-12-17 this
 # file listed Baselines' parameter-noise settings, which the default `exploration: gaussian` ignored.)
 # 8 envs x 100 steps per iteration, 400 gradient steps per iteration = 0.5 per env step.
 # 1M steps, 3 seeds, 5 greedy evaluation episodes of 1,000 steps every 8,000 steps.

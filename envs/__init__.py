@@ -18,7 +18,7 @@ _runtime.apply_on_import()
 _REGISTRY = {
   "point_mass": ("envs.point_mass", "PointMass", 50, {}),
   "point_mass_sparse": ("envs.point_mass", "PointMass", 50, {"sparse": True}),
-  # the `make train` demo: sparse, walls, a fixed start 0.8 from a fixed goal (envs/point_mass.py, "Variants")
+  # the `make train` demo: sparse, walls, a start box near the left wall 0.9 from a fixed goal (envs/point_mass.py)
   "point_mass_far": (
     "envs.point_mass",
     "PointMass",

@@ -17,7 +17,8 @@ leaving it.
 0.5 per second), 4 physics steps per env step, start U(-0.85, -0.75) x U(-0.05, 0.05) near the left
 wall, the goal fixed at (0.1, 0), 0.9 away. Zero-mean noise never gets there: 0 of 20,000 episodes of a
 clipped unit normal (PPO's initial noise) and 0 of 20,000 of uniform actions are ever within 0.1 of it
-(`benchmarks/demo.py --random 20000`); full force towards it arrives at step 26 of 50 and can stay.
+(`benchmarks/demo.py --random 20000`); full force towards it arrives after 25-28 of the 50 steps (26
+from the start box's centre) and can stay.
 """
 
 from __future__ import annotations

@@ -200,8 +200,11 @@ class Restarter:
 
   # ----------------------------------------------------------------------------------------------
   def example_item(self, key=None):
-    """One unbatched buffer item of this env: {'snap': Snapshot, 't': int32} (flat) or a Snapshot."""
-    state = self.env.reset(jax.random.PRNGKey(0) if key is None else key)
+    """One unbatched buffer item of this env: {'snap': Snapshot, 't': int32} (flat) or a Snapshot.
+
+    The reset is jitted: called eagerly from a user's script, an MJX reset runs op by op, ~700 small
+    compiles (inside a traced function the jit is inlined)."""
+    state = jax.jit(self.env.reset)(jax.random.PRNGKey(0) if key is None else key)
     snap = snapshot.take(self.env, state)
     if self.cfg.buffer == "flat":
       return {"snap": snap, "t": jnp.zeros((), jnp.int32)}

@@ -6,7 +6,9 @@ give these exact values (float32, XLA:CPU of jaxlib 0.10.2), one set per XLA bac
 (`0`, the quick suite's, and XLA's `default`, `make test-all`'s: tests/conftest.py). The readable part is each chunk's
 evaluation return and training steps; the digest covers every metric and every leaf of the final
 training state (dtypes and shapes included). A change here is a change of behaviour; on another
-CPU or jaxlib, XLA may round differently: rerun this file with `PIN_PRINT=1` to see the new values.
+CPU or jaxlib, XLA may round differently. To see the values to pin, run this file twice with
+`PIN_PRINT=1 pytest -s`: once as it is (level 0) and once with `MJX_STARTS_TEST_XLA_OPT=default`.
+Another explicit `--xla_backend_optimization_level` in XLA_FLAGS skips the pins (none taken there).
 """
 
 import hashlib

@@ -2,6 +2,7 @@
 buffered starts that are buffered states, and start priorities written back."""
 
 import dataclasses
+import os
 
 import jax
 import jax.numpy as jnp
@@ -245,9 +246,14 @@ def test_first_step_td_errors_become_the_start_states_priorities():
     expect = np.asarray(sum_tree.leaves(before.tree)).copy()
     for j in np.nonzero(cur)[0]:  # in batch order: the last occurrence wins
       expect[idx[j]] = float(buffer.priority(np.asarray(td).ravel()[j]))
-    # The written priorities come out of the compiled program and `expect`'s from eager calls: XLA may
-    # round them 1 ulp apart (it does at optimisation level 0), far below the gaps between the TDs.
-    np.testing.assert_allclose(np.asarray(sum_tree.leaves(after.tree)), expect, rtol=1e-6, atol=0)
+    # The written priorities come out of the compiled program and `expect`'s from eager calls: at XLA's
+    # optimisation level 0 (the quick suite's) they round up to 1 ulp apart, far below the gaps between the
+    # TDs; at XLA's default level (make test-all) they are equal.
+    got = np.asarray(sum_tree.leaves(after.tree))
+    if "xla_backend_optimization_level=0" in os.environ.get("XLA_FLAGS", ""):
+      np.testing.assert_allclose(got, expect, rtol=1e-6, atol=0)
+    else:
+      np.testing.assert_array_equal(got, expect)
     np.testing.assert_array_equal(np.asarray(off.tree.nodes), np.asarray(before.tree.nodes))
     assert float(m["priority_refreshes"]) == cur.sum() and m_off == {}
     written, stale = written + cur.sum(), stale + ((idx >= 0) & ~cur).sum()

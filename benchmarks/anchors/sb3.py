@@ -57,7 +57,8 @@ STEP_90 = 0.9
 
 
 def make_env(name: str):
-  """One gymnasium env (Box obs [13], Box action [4], 50-step truncation, ``info['is_success']``)."""
+  """One gymnasium env: FetchReach (Box obs [13], Box action [4], 50-step truncation, ``info['is_success']``) or
+  the pendulum (Box obs [4], Box action [1] in [-1, 1], 1,000-step truncation, no success)."""
   import gymnasium as gym
 
   if name == "ours":

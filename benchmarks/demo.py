@@ -76,7 +76,7 @@ def one_run(cfg_path: str, seed: int, out: str) -> dict:
     raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
   training_s = float(re.search(r"done in (\d+) s", proc.stdout).group(1))
   arms = summary.arms(plots.load(os.path.join(out, name, "metrics.jsonl")))
-  return {"seed": seed, "arms": arms, "training_s": training_s, "command_s": command_s, "stdout": proc.stdout}
+  return {"arms": arms, "training_s": training_s, "command_s": command_s}
 
 
 def main():
@@ -96,7 +96,6 @@ def main():
       )
   if not args.seeds:
     return
-  steps = lambda v: " ".join("-" if s is None else f"{s / 1000:.0f}k" for s in v)
   print("| seeds | arm | final success | seeds >= 90 % at end | first success, per seed | training (s) | command (s) |")
   print("| --- | --- | --- | --- | --- | --- | --- |")
   for seed in args.seeds:
@@ -105,7 +104,7 @@ def main():
       arm = "baseline" if a.ratio == 0 else f"{cfg.starts.buffer} {a.ratio:.0%}"
       seeds = f"{a.seeds[0]}-{a.seeds[-1]}"
       print(
-        f"| {seeds} | {arm} | {a.final:.2f} | {a.succeeded}/{len(a.seeds)} | {steps(a.first)} | "
+        f"| {seeds} | {arm} | {a.final:.2f} | {a.succeeded}/{len(a.seeds)} | {summary.steps_text(a.first)} | "
         f"{r['training_s']:.0f} | {r['command_s']:.0f} |",
         flush=True,
       )

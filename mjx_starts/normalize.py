@@ -19,9 +19,8 @@ class Stats:
 
 
 def init(size: int) -> Stats:
-  return Stats(
-    mean=jnp.zeros(size), var=jnp.ones(size), count=jnp.asarray(1e-4, jnp.float32)
-  )  # not weakly typed, as a restored one is: no recompile on resume
+  # count is strongly typed, as a restored one is, so a resumed run reuses the compiled chunk.
+  return Stats(mean=jnp.zeros(size), var=jnp.ones(size), count=jnp.asarray(1e-4, jnp.float32))
 
 
 def update(stats: Stats, x: jax.Array) -> Stats:

@@ -51,7 +51,8 @@ def arms(rows: list[dict], level: float = 0.9, metric: str = "eval_success") -> 
   return out
 
 
-def _steps(values: tuple) -> str:
+def steps_text(values: tuple) -> str:
+  """Steps per seed as `12k 40k -` (None: never)."""
   return " ".join("-" if v is None else f"{v / 1000:.0f}k" for v in values)
 
 
@@ -64,5 +65,7 @@ def format_table(table: list[Arm], level: float = 0.9, buffer: Optional[str] = N
   ]
   for a in table:
     name = "baseline" if a.ratio == 0 else f"{buffer + ' ' if buffer else ''}buffer {a.ratio:.0%}"
-    lines.append(f"| {name} | {a.final:.2f} | {a.succeeded}/{len(a.seeds)} | {_steps(a.first)} | {_steps(a.reached)} |")
+    lines.append(
+      f"| {name} | {a.final:.2f} | {a.succeeded}/{len(a.seeds)} | {steps_text(a.first)} | {steps_text(a.reached)} |"
+    )
   return "\n".join(lines)

@@ -10,6 +10,8 @@ pinned bit for bit (tests/test_loop.py) are pinned under both.
 
 import os
 
+import pytest
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 from mjx_starts import runtime  # noqa: E402
@@ -19,6 +21,17 @@ _level = os.environ.get(OPT_ENV, "0")
 if _level not in ("0", "default"):
   raise SystemExit(f"{OPT_ENV}: got {_level!r}; allowed: 0, default")
 runtime.configure(None if _level == "default" else {"xla_backend_optimization_level": _level})
+
+
+@pytest.fixture(scope="session")
+def xla_opt_level() -> str:
+  """XLA:CPU's backend optimisation level in force: '0' (the quick suite's), 'default', or another explicit
+  value of `--xla_backend_optimization_level` (a user's own XLA_FLAGS win over ours)."""
+  for flag in os.environ.get("XLA_FLAGS", "").split():
+    name, _, value = flag.lstrip("-").partition("=")
+    if name == "xla_backend_optimization_level":
+      return value
+  return "default"
 
 
 # The heaviest files first (seconds each in `make test` on 2 idle cores, 2026-12-17), so that pytest-xdist's

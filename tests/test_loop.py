@@ -27,15 +27,6 @@ PINNED_HERE = pytest.mark.skipif(
 )
 
 
-def _opt_level() -> str:
-  """XLA:CPU's backend optimisation level in force: '0' (the quick suite's, tests/conftest.py) or 'default'."""
-  for flag in os.environ.get("XLA_FLAGS", "").split():
-    name, _, value = flag.lstrip("-").partition("=")
-    if name == "xla_backend_optimization_level":
-      return value
-  return "default"
-
-
 # The DDPG as the pin was taken (before the SB3-style defaults): parameter noise, orthogonal, layer-normed actor.
 DDPG_PARAM_NOISE = DDPG_EPISODIC + ddpg.PARAM_NOISE_OVERRIDES
 
@@ -148,8 +139,8 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
   ],
   ids=["ppo_flat", "ppo_parity", "ddpg_episodic"],
 )
-def test_short_run_gives_exactly_the_pinned_metrics_and_state(agent, overrides, expect):
-  level = _opt_level()
+def test_short_run_gives_exactly_the_pinned_metrics_and_state(agent, overrides, expect, xla_opt_level):
+  level = xla_opt_level
   if level not in expect:
     pytest.skip(f"values pinned at XLA backend optimisation levels {sorted(expect)}, not {level}")
   assert _run(agent, overrides) == expect[level]

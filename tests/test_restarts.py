@@ -2,7 +2,6 @@
 buffered starts that are buffered states, and start priorities written back."""
 
 import dataclasses
-import os
 
 import jax
 import jax.numpy as jnp
@@ -206,7 +205,7 @@ def test_every_start_flagged_buffered_is_a_restored_buffered_state(becomes_ready
   np.testing.assert_array_equal(tr["from_buffer"][1:], started[:-1])
 
 
-def test_first_step_td_errors_become_the_start_states_priorities():
+def test_first_step_td_errors_become_the_start_states_priorities(xla_opt_level):
   """Rollouts as PPO runs them: the TD error of each episode's first step from a flat-buffer state is
   written back at the buffer slot it was sampled from (last occurrence wins), except where that slot
   has been overwritten since; with refresh_priorities off nothing is written back."""
@@ -250,7 +249,7 @@ def test_first_step_td_errors_become_the_start_states_priorities():
     # optimisation level 0 (the quick suite's) they round up to 1 ulp apart, far below the gaps between the
     # TDs; at XLA's default level (make test-all) they are equal.
     got = np.asarray(sum_tree.leaves(after.tree))
-    if "xla_backend_optimization_level=0" in os.environ.get("XLA_FLAGS", ""):
+    if xla_opt_level == "0":
       np.testing.assert_allclose(got, expect, rtol=1e-6, atol=0)
     else:
       np.testing.assert_array_equal(got, expect)

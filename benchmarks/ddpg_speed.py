@@ -11,11 +11,13 @@ SB3 (`--sb3`, needs `make anchors`): `benchmarks/anchors/sb3.py` on our FetchRea
 MuJoCo, one process per core (`--sb3-procs`, default: the cores), 1 torch thread each, the same
 replay ratio and batch; its training env steps/s (evaluation excluded) per process, summed.
 
-`--cpu-devices N`: XLA:CPU runs one program on one core; with N host devices
-(``--xla_force_host_platform_device_count=N``) the seeds are sharded over them, as `train.py` does with
-that flag and ``num_devices=N`` (README, "Several devices"), and N cores work.
+`--cpu-devices N` (default: one per core, what `train.py` uses): XLA:CPU runs one program on one core;
+with N host devices (``--xla_force_host_platform_device_count=N``) the seeds are sharded over them, as
+`train.py` does by default (README, "Several devices"), and N cores work. `--cpu-devices 1` is the
+one-device program.
 
-  python benchmarks/ddpg_speed.py [--seeds 6] [--iters 8] [--repeats 3] [--cpu-devices 2] [--sb3] [--json out.json]
+  python benchmarks/ddpg_speed.py [--seeds 6] [--iters 8] [--repeats 3] [--cpu-devices 1] [--one-device-too] [--sb3]
+      [--json out.json]
 """
 
 import argparse
@@ -25,20 +27,21 @@ import subprocess
 import sys
 import tempfile
 
+from mjx_starts import runtime
+
 
 def _cpu_devices() -> int:
-  """`--cpu-devices` read before JAX starts (the flag must be in XLA_FLAGS by then)."""
+  """`--cpu-devices` read before JAX starts (the flag must be in XLA_FLAGS by then); default: one per core,
+  as `train.py` runs."""
   for i, a in enumerate(sys.argv):
     if a == "--cpu-devices":
       return int(sys.argv[i + 1])
     if a.startswith("--cpu-devices="):
       return int(a.split("=", 1)[1])
-  return 1
+  return runtime.cpu_devices()
 
 
-from mjx_starts import runtime
-
-runtime.configure({"xla_force_host_platform_device_count": str(_cpu_devices())} if _cpu_devices() > 1 else None)
+runtime.configure({runtime.DEVICE_COUNT: str(_cpu_devices())})
 
 import jax
 import numpy as np
@@ -83,58 +86,62 @@ def ours(seeds: int, iters: int, repeats: int, overrides=(), devices: int = 1) -
 
 
 def sb3(procs: int, steps: int) -> dict:
-  """SB3 DDPG, `procs` processes at once, each `steps` training steps; their steps/s summed."""
+  """SB3 DDPG, `procs` processes at once, each `steps` training steps; their steps/s summed.
+
+  Each process's rate is taken over its steady state: from its first evaluation after the 1,000 warm-up
+  steps (2,000) to its last (`steps`), training time only, so that every step counted runs at the same
+  replay ratio as ours (the warm-up's steps have no gradient steps)."""
   py = os.path.join(ROOT, ".venv-anchors", "bin", "python")
   if not os.path.exists(py):
     raise SystemExit("--sb3 needs the anchors environment: make anchors")
+  if steps < 4000 or steps % 2000:
+    raise SystemExit(f"--sb3-steps must be a multiple of 2,000 and >= 4,000, got {steps}")
   tmp = tempfile.mkdtemp()
-  cmd = lambda s: [
-    py,
-    os.path.join(ROOT, "benchmarks", "anchors", "ddpg.py"),
-    "--env",
-    "ours",
-    "--algo",
-    "ddpg",
-    "--seeds",
-    str(s),
-    "--steps",
-    str(steps),
-    "--eval-every",
-    str(steps),
-    "--out",
-    tmp,
-  ]
-  running = [subprocess.Popen(cmd(s), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for s in range(procs)]
+  script = os.path.join(ROOT, "benchmarks", "anchors", "sb3.py")
+  cmd = lambda s: (
+    [py, script, "--env", "ours", "--algo", "ddpg", "--seeds", str(s), "--steps", str(steps)]
+    + ["--eval-every", "2000", "--eval-episodes", "1", "--out", tmp]
+  )
+  running = [subprocess.Popen(cmd(s), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for s in range(procs)]
   for p in running:
-    p.wait()
+    _, err = p.communicate()
+    if p.returncode:
+      raise SystemExit(f"SB3 process failed (rc {p.returncode}): {err.decode()[-2000:]}")
   rates = []
   for name in sorted(os.listdir(tmp)):
-    rates.append(json.load(open(os.path.join(tmp, name)))["train_steps_per_s"])
+    evals = json.load(open(os.path.join(tmp, name)))["evals"]
+    first = next(e for e in evals if e["step"] == 2000)
+    last = evals[-1]
+    rates.append((last["step"] - first["step"]) / (last["train_wall_s"] - first["train_wall_s"]))
   return {"procs": procs, "steps": steps, "per_process": rates, "env_steps_per_s": sum(rates)}
 
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   parser.add_argument("--seeds", type=int, default=6)
-  parser.add_argument("--cpu-devices", type=int, default=1, help="host devices to shard the seeds over")
+  parser.add_argument("--cpu-devices", type=int, default=runtime.cpu_devices(), help="host devices to shard over")
   parser.add_argument("--iters", type=int, default=8, help="iterations (500 env steps each) per timed call")
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--sb3", action="store_true", help="also time SB3 DDPG (needs make anchors)")
   parser.add_argument("--sb3-procs", type=int, default=os.cpu_count())
   parser.add_argument("--sb3-steps", type=int, default=6000)
+  parser.add_argument("--one-device-too", action="store_true", help="also time the one-device program, same process")
   parser.add_argument("--json", default=None)
   parser.add_argument("overrides", nargs="*", help="config overrides for ours, e.g. ddpg.exploration=gaussian")
   args = parser.parse_args()
   result = {"machine": f"{os.cpu_count()} cores, jax {jax.__version__}, {jax.devices()[0].device_kind}"}
   if args.seeds % args.cpu_devices:
     parser.error(f"--seeds {args.seeds} must be a multiple of --cpu-devices {args.cpu_devices}")
-  result["ours"] = ours(args.seeds, args.iters, args.repeats, args.overrides, args.cpu_devices)
+  layouts = [args.cpu_devices] + ([1] if args.cpu_devices > 1 and args.one_device_too else [])
+  for n in layouts:
+    key = "ours" if n == args.cpu_devices else "ours_one_device"
+    result[key] = o = ours(args.seeds, args.iters, args.repeats, args.overrides, n)
+    print(
+      f"ours: {args.seeds} seeds on {n} device(s), {o['env_steps_per_s']:.0f} env steps/s whole machine "
+      f"({o['env_steps_per_s_per_seed']:.0f} per seed), {o['grad_steps_per_s']:.0f} gradient steps/s, "
+      f"rollout {100 * o['rollout_share']:.0f} % of the time"
+    )
   o = result["ours"]
-  print(
-    f"ours: {args.seeds} seeds on {args.cpu_devices} device(s), {o['env_steps_per_s']:.0f} env steps/s whole machine "
-    f"({o['env_steps_per_s_per_seed']:.0f} per seed), {o['grad_steps_per_s']:.0f} gradient steps/s, "
-    f"rollout {100 * o['rollout_share']:.0f} % of the time"
-  )
   if args.sb3:
     result["sb3"] = sb3(args.sb3_procs, args.sb3_steps)
     s = result["sb3"]

@@ -26,19 +26,29 @@ CHILD = r"""
 import sys, time
 import jax, jax.numpy as jnp
 from mjx_starts.networks import orthogonal
-lapack = sys.argv[1] == "lapack"
+lapack = sys.argv[1].startswith("lapack")
+chol = "cholesky" in sys.argv[1]  # MJX's factorisation of the mass matrix (potrf + trsm) instead of a QR
+sharded = sys.argv[1].endswith("sharded")  # the outer batch split over every host device, as runner.py does
 
 def program(key):
   total = 0.0
   for i, k in enumerate(jax.random.split(key, 8)):
-    if lapack:
+    if chol:
+      a = jax.random.normal(k, (32, 32))
+      m = a @ a.T + 32 * jnp.eye(32)
+      total += jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(m), jnp.ones(32)).sum()
+    elif lapack:
       total += jnp.linalg.qr(jax.random.normal(k, (32 + i, 32)))[0].sum()
     else:
       total += orthogonal()(k, (32 + i, 32)).sum()
   return total
 
 f = jax.jit(jax.vmap(jax.vmap(program)))
-keys = jax.random.split(jax.random.PRNGKey(0), 16).reshape(2, 8, 2)
+n = len(jax.devices()) if sharded else 1
+keys = jax.random.split(jax.random.PRNGKey(0), 16 * n).reshape(2 * n, 8, 2)
+if sharded:
+  from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+  keys = jax.device_put(keys, NamedSharding(Mesh(jax.devices(), ("d",)), P("d")))
 t = time.time()
 for i in range(50):
   jax.block_until_ready(f(keys + i))
@@ -47,12 +57,17 @@ print(f"finished in {time.time() - t:.1f} s")
 
 FUSION = "--xla_cpu_use_fusion_emitters=false"
 SCHED = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+DEVICES = f"--xla_force_host_platform_device_count={os.cpu_count()}"  # the program sharded over them
 CASES = [  # (name, XLA_FLAGS, program)
   ("fusion-off (old default)", FUSION, "lapack"),
   ("fusion-off + scheduler-off (ours)", f"{FUSION} {SCHED}", "lapack"),
   ("fusion-on", "", "lapack"),
   ("fusion-off + eigen single-thread", f"{FUSION} --xla_cpu_multi_thread_eigen=false", "lapack"),
   ("fusion-off, no-lapack", FUSION, "no-lapack"),
+  ("ours, one host device per core", f"{FUSION} {SCHED} {DEVICES}", "lapack-sharded"),
+  ("ours, a device per core, Cholesky", f"{FUSION} {SCHED} {DEVICES}", "lapack-cholesky-sharded"),
+  ("ours, one device, Cholesky", f"{FUSION} {SCHED}", "lapack-cholesky"),
+  ("ours + scheduler-on, a device per core", f"{FUSION} {DEVICES}", "lapack-sharded"),
 ]
 
 
@@ -111,11 +126,12 @@ def main():
   ap.add_argument("--limit", type=float, default=180.0, help="seconds per case at most")
   ap.add_argument("--repeats", type=int, default=2, help="child processes per case (the race is not certain)")
   ap.add_argument("--stacks", action="store_true", help="print the LAPACK frames of hung children (gdb)")
+  ap.add_argument("--only", default="", help="run only the cases whose name contains this")
   args = ap.parse_args()
   import jaxlib
 
   print(f"jaxlib {jaxlib.__version__}, {os.cpu_count()} CPU cores")
-  for name, flags, program in CASES:
+  for name, flags, program in [c for c in CASES if args.only in c[0]]:
     for _ in range(args.repeats):
       result, wall = run_case(flags, program, args.idle, args.limit, args.stacks)
       print(f"{name:36s} {result:50s} ({wall:.0f} s wall)", flush=True)

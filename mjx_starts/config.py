@@ -183,7 +183,11 @@ class Config:
   ratios: Optional[tuple] = field(None, doc="optional sweep over starts.ratio, vmapped with the seeds")
   chunks_per_eval: int = field(1, low=1)
   checkpoint_every: int = field(1, low=0, doc="evaluations between checkpoints (0: never)")
-  num_devices: Optional[int] = field(None, low=1, doc="devices to use (null: all visible)")
+  num_devices: Optional[int] = field(
+    None,
+    low=1,
+    doc="devices to split over (null: the most visible ones that divide the split axis; a CPU has one per core)",
+  )
   chunk_timeout: Optional[float] = field(
     None,
     low=1.0,

@@ -19,6 +19,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from typing import Optional
 
 import jax
@@ -27,7 +28,7 @@ import numpy as np
 import yaml
 
 import envs
-from mjx_starts import checkpoint, config as config_lib, watchdog
+from mjx_starts import checkpoint, config as config_lib, runtime, watchdog
 
 
 class NonFiniteError(RuntimeError):
@@ -55,7 +56,7 @@ def sweep(cfg) -> tuple[jax.Array, jax.Array, list[dict]]:
 
 def build(cfg):
   """(algo, init_fn, chunk_fn, labels): jitted, vmapped over the sweep of `cfg` and sharded over
-  `cfg.num_devices` devices (default: all visible; see `shardings`)."""
+  `cfg.num_devices` devices (default: see `device_count`)."""
   keys, ratios, labels = sweep(cfg)
   algo, init, chunk = _compiled(
     dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0, chunk_timeout=None), len(labels)
@@ -63,8 +64,33 @@ def build(cfg):
   return algo, lambda: init(keys, ratios), chunk, labels
 
 
-def shardings(cfg, num_runs: int, abstract_state):
-  """Shardings of a sweep's training state over `cfg.num_devices` devices, by JAX's own partitioner.
+def device_count(cfg, num_runs: int) -> int:
+  """How many devices the sweep is split over: `cfg.num_devices`, checked, or by default the most of the
+  visible devices that divide the split axis (the sweep's runs, or with `parallel: envs` each run's envs).
+
+  On a CPU, `mjx_starts.runtime` makes one host device per core, so by default a sweep of 10 runs on 2
+  cores runs 5 per core, and a single run stays on one device."""
+  visible = len(jax.devices())
+  if cfg.parallel == "runs":
+    size, what, fix = num_runs, f"the sweep of {num_runs} runs (num_seeds x ratios)", ", or parallel: envs"
+  else:
+    size = getattr(cfg, cfg.agent).num_envs
+    what, fix = f"{cfg.agent}.num_envs = {size}", ""
+  n = cfg.num_devices
+  if n is None:
+    return max(d for d in range(1, visible + 1) if size % d == 0)
+  if n > visible:
+    raise config_lib.ConfigError(f"num_devices: got {n}; allowed: 1..{visible} (the visible devices)")
+  if size % n:
+    raise config_lib.ConfigError(
+      f"num_devices: got {n}, which does not divide {what}; allowed: a divisor of {size}{fix}"
+    )
+  return n
+
+
+def shardings(cfg, num_runs: int, abstract_state, n: Optional[int] = None):
+  """Shardings of a sweep's training state over `n` devices (default: `device_count`), by JAX's own
+  partitioner.
 
   `parallel: runs` splits the sweep axis (leading, [num_runs]) over the devices: each device trains
   whole runs. `parallel: envs` is data parallelism within each run: every leaf of the restart state
@@ -76,22 +102,10 @@ def shardings(cfg, num_runs: int, abstract_state):
   from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
   devices = jax.devices()
-  n = cfg.num_devices or len(devices)
-  if n > len(devices):
-    raise config_lib.ConfigError(f"num_devices: got {n}; allowed: 1..{len(devices)} (the visible devices)")
+  n = device_count(cfg, num_runs) if n is None else n
   mesh = Mesh(np.array(devices[:n]), ("dev",))
   if cfg.parallel == "runs":
-    if num_runs % n:
-      raise config_lib.ConfigError(
-        f"num_devices: got {n}, which does not divide the sweep of {num_runs} runs (num_seeds x ratios); "
-        f"allowed: a divisor of {num_runs}, or parallel: envs"
-      )
     return jax.tree.map(lambda _: NamedSharding(mesh, P("dev")), abstract_state)
-  num_envs = getattr(cfg, cfg.agent).num_envs
-  if num_envs % n:
-    raise config_lib.ConfigError(
-      f"num_devices: got {n}, which does not divide {cfg.agent}.num_envs = {num_envs}; allowed: a divisor of {num_envs}"
-    )
 
   def env_axis(x):
     ok = x.ndim >= 2 and x.shape[1] % n == 0
@@ -113,10 +127,29 @@ def _compiled(cfg, num_runs: int):
   env = envs.make(cfg.env)
   algo = agent_module(cfg).make(cfg, env)
   keys = jnp.zeros((num_runs, 2), jnp.uint32)
-  abstract = jax.eval_shape(jax.vmap(algo.init), keys, jnp.zeros(num_runs))
-  shard = shardings(cfg, num_runs, abstract)
-  init = jax.jit(jax.vmap(algo.init), out_shardings=shard)
-  chunk = jax.jit(jax.vmap(algo.chunk), in_shardings=(shard,), out_shardings=(shard, None), donate_argnums=0)
+  ratios = jnp.zeros(num_runs)
+  abstract = jax.eval_shape(jax.vmap(algo.init), keys, ratios)
+
+  def jitted(n):
+    shard = shardings(cfg, num_runs, abstract, n)
+    init = jax.jit(jax.vmap(algo.init), out_shardings=shard)
+    chunk = jax.jit(jax.vmap(algo.chunk), in_shardings=(shard,), out_shardings=(shard, None), donate_argnums=0)
+    return init, chunk
+
+  n = device_count(cfg, num_runs)
+  init, chunk = jitted(n)
+  if n > 1 and jax.default_backend() == "cpu":
+    # Lowering here costs nothing extra: jit reuses it when the program is first called.
+    bad = runtime.unsafe_lapack(init.lower(keys, ratios).as_text() + chunk.lower(abstract).as_text())
+    if bad:
+      why = (
+        f"the program calls LAPACK kernels ({', '.join(bad)}) that can deadlock jaxlib 0.10's XLA:CPU when "
+        "a program is split over several host devices (see mjx_starts/runtime.py)"
+      )
+      if cfg.num_devices is not None:
+        raise config_lib.ConfigError(f"num_devices: got {n}; {why}; allowed here: 1 (or null)")
+      warnings.warn(f"mjx_starts: running the sweep on one device instead of {n}: {why}", RuntimeWarning)
+      init, chunk = jitted(1)
   return algo, init, chunk
 
 

@@ -17,7 +17,18 @@ anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.
   `benchmarks/xla_cpu_hang.py` reproduces it in seconds and shows the native stacks; jaxlib 0.11.1+
   (the GPU machine's 0.11.2) no longer parallelises LAPACK batches this way.
 
-A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. Both flags only affect the
+A third, for speed: ``--xla_force_host_platform_device_count`` = the cores this process may use
+(``MJX_STARTS_CPU_DEVICES`` to choose another number). XLA:CPU runs one program on one core, so
+`mjx_starts.runner` shards a sweep's runs over these host devices to use every core (DDPG on
+FetchReach, 6 seeds on 2 cores: 1.87x; `benchmarks/ddpg_speed.py`). Programs you jit yourself still
+run on the first device, as before. The deadlock above has a second form here: with a program split
+over several host devices, each device's part holds a pool thread, and a batched LAPACK call that
+splits into pool tasks (jaxlib 0.10's QR, `jnp.linalg.qr`) waits for tasks no free thread can run,
+whatever the scheduler (`benchmarks/xla_cpu_hang.py`, 3/3 hung). The Cholesky factorisation and the
+triangular solves MJX runs do not hang so (10/10 finished). `unsafe_lapack` names the kernels of a
+lowered program outside those, and the runner keeps such a program on one device.
+
+A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. The flags only affect the
 CPU backend, so they are set on GPU machines too (where JAX's CPU client still exists).
 
 Importing `mjx_starts` or `envs` applies the flags too (`apply_on_import`), so a user's own script is
@@ -31,20 +42,54 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
 import sys
 import warnings
 
-CPU_FLAGS = {
+CPU_FLAGS = {  # needed for correct, quick programs: their absence is warned about
   "xla_cpu_use_fusion_emitters": "false",
   "xla_cpu_enable_concurrency_optimized_scheduler": "false",
 }
+DEVICE_COUNT = "xla_force_host_platform_device_count"
+CPU_DEVICES_ENV = "MJX_STARTS_CPU_DEVICES"
+
+
+def cpu_devices() -> int:
+  """Host devices to ask XLA for: ``MJX_STARTS_CPU_DEVICES`` if set, else the cores this process may use."""
+  value = os.environ.get(CPU_DEVICES_ENV)
+  if value is None:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+  if not value.isdigit() or int(value) < 1:
+    raise ValueError(f"{CPU_DEVICES_ENV}: got {value!r}; allowed: a whole number >= 1")
+  return int(value)
+
+
+def default_flags() -> dict:
+  """Our flags: `CPU_FLAGS` and one host device per core."""
+  return {**CPU_FLAGS, DEVICE_COUNT: str(cpu_devices())}
+
+
+# LAPACK kernels that finished 10/10 with a program split over host devices (`benchmarks/xla_cpu_hang.py`,
+# the Cholesky cases; MJX's mass-matrix factorisation and solves). Any other may deadlock there.
+SHARDING_SAFE_LAPACK = frozenset(f"lapack_{t}{k}_ffi" for t in "sdcz" for k in ("potrf", "trsm"))
+
+
+def unsafe_lapack(hlo_text: str) -> list[str]:
+  """The LAPACK kernels called in a lowered program's text that may deadlock it when it is split over
+  several host devices under jaxlib < 0.11.1 (none from 0.11.1 on, whose LAPACK batches do not block
+  pool threads)."""
+  import jaxlib
+
+  if tuple(int(p) for p in jaxlib.__version__.split(".")[:3] if p.isdigit()) >= (0, 11, 1):
+    return []
+  return sorted(set(re.findall(r"\b(lapack_\w+)", hlo_text)) - SHARDING_SAFE_LAPACK)
 
 
 def xla_flags(existing: str = "", extra: dict | None = None) -> str:
   """`existing` XLA_FLAGS plus our CPU flags (and `extra`) that it does not set already."""
   flags = existing.split()
   named = {f.lstrip("-").split("=", 1)[0] for f in flags}
-  for name, value in {**CPU_FLAGS, **(extra or {})}.items():
+  for name, value in {**default_flags(), **(extra or {})}.items():
     if name not in named:
       flags.append(f"--{name}={value}")
   return " ".join(flags)

@@ -5,7 +5,7 @@ compiles with XLA's backend optimisation level 0 unless `MJX_STARTS_TEST_XLA_OPT
 measured on 2 idle cores, `tests/test_thrower.py` takes 65 s instead of 102 s, while a compiled
 training chunk runs ~2x slower. `make test` uses level 0; `make test-all` (CI, with the long `slow`
 end-to-end runs, which are run-bound) sets `MJX_STARTS_TEST_XLA_OPT=default`, XLA's own level. Values
-pinned bit for bit (tests/test_loop.py) are pinned under both.
+pinned bit for bit (tests/test_loop.py) are pinned under both. The suite runs on one host device.
 """
 
 import os
@@ -20,7 +20,10 @@ OPT_ENV = "MJX_STARTS_TEST_XLA_OPT"
 _level = os.environ.get(OPT_ENV, "0")
 if _level not in ("0", "default"):
   raise SystemExit(f"{OPT_ENV}: got {_level!r}; allowed: 0, default")
-runtime.configure(None if _level == "default" else {"xla_backend_optimization_level": _level})
+# One host device (not one per core, the default): the suite's pinned values and compile times are those of
+# one-device programs. tests/test_sharding.py runs the several-device cases in a subprocess of its own.
+_extra = {runtime.DEVICE_COUNT: "1"}
+runtime.configure(_extra if _level == "default" else {**_extra, "xla_backend_optimization_level": _level})
 
 
 @pytest.fixture(scope="session")

@@ -100,3 +100,29 @@ def test_missing_flags():
   assert runtime.missing_flags("--xla_cpu_use_fusion_emitters=true") == [
     "--xla_cpu_enable_concurrency_optimized_scheduler=false"
   ]
+
+
+def test_one_host_device_per_core_by_default(monkeypatch):
+  monkeypatch.delenv(runtime.CPU_DEVICES_ENV, raising=False)
+  cores = len(os.sched_getaffinity(0))
+  assert f"--{runtime.DEVICE_COUNT}={cores}" in runtime.xla_flags("").split()
+  assert f"--{runtime.DEVICE_COUNT}=3" in runtime.xla_flags("--xla_force_host_platform_device_count=3").split()
+  monkeypatch.setenv(runtime.CPU_DEVICES_ENV, "1")
+  assert f"--{runtime.DEVICE_COUNT}=1" in runtime.xla_flags("").split()
+  for bad in ("0", "two", "-1"):
+    monkeypatch.setenv(runtime.CPU_DEVICES_ENV, bad)
+    with pytest.raises(ValueError, match=rf"MJX_STARTS_CPU_DEVICES: got '{bad}'; allowed: a whole number >= 1"):
+      runtime.cpu_devices()
+
+
+def test_unsafe_lapack_names_the_kernels_outside_mjxs_own():
+  text = (
+    "%0 = stablehlo.custom_call @lapack_spotrf_ffi(%a)\n%1 = stablehlo.custom_call @lapack_strsm_ffi(%0)\n"
+    "%2 = stablehlo.custom_call @lapack_sgeqrf_ffi(%a)\n%3 = stablehlo.custom_call @lapack_sorgqr_ffi(%2)\n"
+    "%4 = stablehlo.custom_call @lapack_sgeqrf_ffi(%a)\n"
+  )
+  import jaxlib
+
+  old = tuple(int(p) for p in jaxlib.__version__.split(".")[:3]) < (0, 11, 1)
+  assert runtime.unsafe_lapack(text) == (["lapack_sgeqrf_ffi", "lapack_sorgqr_ffi"] if old else [])
+  assert runtime.unsafe_lapack(text.split("%2")[0]) == []  # MJX's Cholesky and triangular solve

@@ -20,13 +20,13 @@ anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.
 A third, for speed: ``--xla_force_host_platform_device_count`` = the cores this process may use
 (``MJX_STARTS_CPU_DEVICES`` to choose another number). XLA:CPU runs one program on one core, so
 `mjx_starts.runner` shards a sweep's runs over these host devices to use every core (DDPG on
-FetchReach, 6 seeds on 2 cores: 1.87x; `benchmarks/ddpg_speed.py`). Programs you jit yourself still
-run on the first device, as before. The deadlock above has a second form here: with a program split
-over several host devices, each device's part holds a pool thread, and a batched LAPACK call that
-splits into pool tasks (jaxlib 0.10's QR, `jnp.linalg.qr`) waits for tasks no free thread can run,
-whatever the scheduler (`benchmarks/xla_cpu_hang.py`, 3/3 hung). The Cholesky factorisation and the
-triangular solves MJX runs do not hang so (10/10 finished). `unsafe_lapack` names the kernels of a
-lowered program outside those, and the runner keeps such a program on one device.
+FetchReach, 6 seeds on 2 cores: 2.25x, `benchmarks/ddpg_speed.py --one-device-too`). Programs you jit
+yourself still run on the first device, as before. The deadlock above has a second form here: with a
+program split over several host devices, each device's part holds a pool thread, and a batched LAPACK
+call that splits into pool tasks (jaxlib 0.10's QR, `jnp.linalg.qr`) waits for tasks no free thread
+can run, whatever the scheduler (`benchmarks/xla_cpu_hang.py`: 10/10 hung). The Cholesky factorisation
+and the triangular solves that MJX runs do not hang so (10/10 finished). `unsafe_lapack` names the
+kernels of a lowered program outside those, and the runner keeps such a program on one device.
 
 A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. The flags only affect the
 CPU backend, so they are set on GPU machines too (where JAX's CPU client still exists).

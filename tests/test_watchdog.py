@@ -87,9 +87,11 @@ def test_guard_calls_exit_only_after_the_limit():
   assert exits == [watchdog.EXIT_CODE]
 
 
-def test_xla_flags_keep_the_users_own_values():
+def test_xla_flags_keep_the_users_own_values(monkeypatch):
+  monkeypatch.setenv(runtime.CPU_DEVICES_ENV, "3")
   assert runtime.xla_flags("") == (
     "--xla_cpu_use_fusion_emitters=false --xla_cpu_enable_concurrency_optimized_scheduler=false"
+    " --xla_force_host_platform_device_count=3"
   )
   mine = "--xla_cpu_use_fusion_emitters=true --xla_force_host_platform_device_count=2"
   assert runtime.xla_flags(mine) == mine + " --xla_cpu_enable_concurrency_optimized_scheduler=false"

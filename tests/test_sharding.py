@@ -30,18 +30,18 @@ SCRIPT = textwrap.dedent("""
             "starts.buffer=flat", "starts.ratio=0.25", "starts.horizon=4", "starts.capacity=64",
             "starts.prioritized=true")
     cases = {"sweep": ppo + ("num_seeds=8",), "ppo_envs": ppo + ("parallel=envs",),
-             "ddpg_envs": ddpg + ("parallel=envs",), "default": ppo + ("num_seeds=6",)}
+             "ddpg_envs": ddpg + ("parallel=envs",)}
     out = {}
+    # num_devices unset: the most of the 4 devices that divide the split axis (runs, or envs).
+    out["default_counts"] = [runner.device_count(config.load(None, ppo + (f"num_seeds={s}",)), s) for s in (8, 6, 5, 1)]
+    out["default_counts"].append(runner.device_count(config.load(None, ppo + ("parallel=envs",)), 1))
     for name, base in cases.items():
         for n in (4, 1):
-            # "default": num_devices unset, so the most of the 4 devices that divide 6 runs: 3.
-            count = () if name == "default" and n == 4 else (f"num_devices={n}",)
-            expected = 3 if name == "default" and n == 4 else n
-            cfg = config.load(None, base + ("checkpoint_every=0",) + count)
+            cfg = config.load(None, base + ("checkpoint_every=0", f"num_devices={n}"))
             _, init, chunk, _ = runner.build(cfg)
             state = init()
             devices = {d for leaf in jax.tree.leaves(state.restarts) for d in leaf.sharding.device_set}
-            assert len(devices) == expected, (name, expected, devices)
+            assert len(devices) == n, (name, n, devices)
             rows = []
             for _ in range(2):
                 state, m = chunk(state)
@@ -91,7 +91,8 @@ def test_sharded_sweeps_and_data_parallel_envs_equal_one_device_runs():
   proc = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=1200)
   assert proc.returncode == 0, proc.stderr[-3000:]
   out = json.loads(proc.stdout.strip().splitlines()[-1])
-  for name in ("sweep", "ppo_envs", "ddpg_envs", "default"):
+  assert out["default_counts"] == [4, 3, 1, 1, 4]
+  for name in ("sweep", "ppo_envs", "ddpg_envs"):
     for a, b in zip(out[f"{name}_4"], out[f"{name}_1"]):
       assert a.keys() == b.keys()
       for k in a:

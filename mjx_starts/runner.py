@@ -88,9 +88,8 @@ def device_count(cfg, num_runs: int) -> int:
   return n
 
 
-def shardings(cfg, num_runs: int, abstract_state, n: Optional[int] = None):
-  """Shardings of a sweep's training state over `n` devices (default: `device_count`), by JAX's own
-  partitioner.
+def shardings(cfg, abstract_state, n: int):
+  """Shardings of a sweep's training state over `n` devices (see `device_count`), by JAX's own partitioner.
 
   `parallel: runs` splits the sweep axis (leading, [num_runs]) over the devices: each device trains
   whole runs. `parallel: envs` is data parallelism within each run: every leaf of the restart state
@@ -101,9 +100,7 @@ def shardings(cfg, num_runs: int, abstract_state, n: Optional[int] = None):
   """
   from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-  devices = jax.devices()
-  n = device_count(cfg, num_runs) if n is None else n
-  mesh = Mesh(np.array(devices[:n]), ("dev",))
+  mesh = Mesh(np.array(jax.devices()[:n]), ("dev",))
   if cfg.parallel == "runs":
     return jax.tree.map(lambda _: NamedSharding(mesh, P("dev")), abstract_state)
 
@@ -131,7 +128,7 @@ def _compiled(cfg, num_runs: int):
   abstract = jax.eval_shape(jax.vmap(algo.init), keys, ratios)
 
   def jitted(n):
-    shard = shardings(cfg, num_runs, abstract, n)
+    shard = shardings(cfg, abstract, n)
     init = jax.jit(jax.vmap(algo.init), out_shardings=shard)
     chunk = jax.jit(jax.vmap(algo.chunk), in_shardings=(shard,), out_shardings=(shard, None), donate_argnums=0)
     return init, chunk

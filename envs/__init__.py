@@ -2,17 +2,18 @@
 
 `make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
 as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
-Importing `envs` sets the XLA:CPU flags when JAX has not started yet (see `mjx_starts.runtime`), so
-vmapped MJX is fast from a user's own script too.
+Importing `envs` sets the XLA:CPU flags when JAX has not started yet and keeps MJX's import quiet
+(`envs.xla_cpu`), so vmapped MJX is fast from a user's own script too.
 """
 
 from __future__ import annotations
 
 import importlib
+import warnings
 
-from mjx_starts import runtime as _runtime
+from envs import xla_cpu as _xla_cpu
 
-_runtime.apply_on_import()
+_xla_cpu.apply_on_import()
 
 # name -> (module, class, time limit T, constructor kwargs)
 _REGISTRY = {
@@ -59,7 +60,9 @@ def make(name: str, **kwargs):
   if name in _BRAX:
     from brax import envs as brax_envs
 
-    env = brax_envs.get_environment(name, backend="mjx", **kwargs)
+    with warnings.catch_warnings():  # Brax's notice that its own pipelines are unmaintained: we use its MJX envs only
+      warnings.filterwarnings("ignore", message="Brax System, piplines and environments", category=UserWarning)
+      env = brax_envs.get_environment(name, backend="mjx", **kwargs)
     env.episode_length = _BRAX[name]
     return env
   if name not in _REGISTRY:

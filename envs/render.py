@@ -18,9 +18,9 @@ if not os.environ.get("MUJOCO_GL"):
   os.environ["MUJOCO_GL"] = "egl"
   os.environ.setdefault("EGL_PLATFORM", "surfaceless")
   os.environ.setdefault("LIBGL_ALWAYS_SOFTWARE", "1")
-from mjx_starts import runtime  # noqa: E402
+from envs import xla_cpu  # noqa: E402
 
-runtime.configure()
+xla_cpu.configure()
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

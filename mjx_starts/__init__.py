@@ -1,7 +1,8 @@
 """mjx_starts: prioritized starting states for RL over batched MuJoCo MJX (Tavakoli et al.).
 
 Import the pieces you need: ``from mjx_starts import sum_tree, buffers, snapshot, restarts``.
-Importing the package sets the XLA:CPU flags when JAX has not started yet (see `mjx_starts.runtime`).
+Importing the package sets the XLA:CPU flags when JAX has not started yet and keeps MJX's import quiet
+(`envs.xla_cpu`, re-exported by `mjx_starts.runtime`).
 """
 
 from importlib import metadata as _metadata

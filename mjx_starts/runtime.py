@@ -1,73 +1,55 @@
-"""Process setup that every entry point runs first: the XLA:CPU flags, and a quiet MJX import.
+"""Process setup that every entry point runs first, and the runner's guard for sharded CPU programs.
 
-`configure()` must run before JAX creates its CPU backend (the first computation), so `train.py`,
-`python -m mjx_starts.reproduce`, the benchmarks, `envs.render` and the test suite call it before
-anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.2):
+The XLA:CPU flags and the quiet MJX import live at the ground floor, in `envs.xla_cpu` (its docstring
+says which flags and why), so that `envs` needs nothing from this library; this module re-exports them
+under the names entry points use (``runtime.configure()``), beside what only the runner needs:
 
-- ``--xla_cpu_use_fusion_emitters=false``: vmapped MJX kinematics on XLA:CPU is ~10x slower per
-  level of the body tree with the fusion emitters on.
-- ``--xla_cpu_enable_concurrency_optimized_scheduler=false``: avoids a deadlock. jaxlib 0.10's LAPACK
-  kernels (the Cholesky factorisation MJX runs in every step, the QR of orthogonal initialisers)
-  split a batched call into tasks on XLA's intra-op thread pool and block the calling pool thread
-  until those tasks finish. The pool has one thread per core. When the concurrency-optimised
-  scheduler lets as many independent LAPACK calls run at once as the pool has threads (two on a
-  2-core machine, as soon as a program is vmapped over two or more runs), every pool thread waits
-  for tasks queued behind it and the program never finishes, at 0 % CPU. The default scheduler
-  orders the program for memory and reuses buffers, which serialises these calls.
-  `benchmarks/xla_cpu_hang.py` reproduces it in seconds and shows the native stacks; jaxlib 0.11.1+
-  (the GPU machine's 0.11.2) no longer parallelises LAPACK batches this way.
-
-A third, for speed: ``--xla_force_host_platform_device_count`` = the cores this process may use
-(``MJX_STARTS_CPU_DEVICES`` to choose another number). XLA:CPU runs one program on one core, so
-`mjx_starts.runner` shards a sweep's runs over these host devices to use every core (DDPG on
-FetchReach, 6 seeds on 2 cores: 2.25x, `benchmarks/ddpg_speed.py --one-device-too`). Programs you jit
-yourself still run on the first device, as before. The deadlock above has a second form here: with a
+The deadlock that the scheduler flag avoids has a second form with one host device per core: with a
 program split over several host devices, each device's part holds a pool thread, and a batched LAPACK
 call that splits into pool tasks (jaxlib 0.10's QR, `jnp.linalg.qr`) waits for tasks no free thread
 can run, whatever the scheduler (`benchmarks/xla_cpu_hang.py`: 10/10 hung). The Cholesky factorisation
 and the triangular solves that MJX runs do not hang so (10/10 finished). `unsafe_lapack` names the
-kernels of a lowered program outside those, and the runner keeps such a program on one device.
-
-A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. The flags only affect the
-CPU backend, so they are set on GPU machines too (where JAX's CPU client still exists).
-
-Importing `mjx_starts` or `envs` applies the flags too (`apply_on_import`), so a user's own script is
-fast without calling anything, as long as it imports them before its first JAX computation; if JAX's
-backend has already started without them, it warns once, naming the flags and the fix. Set
-``MJX_STARTS_NO_XLA_FLAGS=1`` to leave ``XLA_FLAGS`` alone on import (`configure()` still sets them).
+kernels of a lowered program outside those, and the runner keeps such a program on one device (DDPG
+on FetchReach, 6 seeds on 2 cores, runs 2.25x faster split: `benchmarks/ddpg_speed.py --one-device-too`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import os
 import re
-import sys
-import warnings
 
-CPU_FLAGS = {  # needed for correct, quick programs: their absence is warned about
-  "xla_cpu_use_fusion_emitters": "false",
-  "xla_cpu_enable_concurrency_optimized_scheduler": "false",
-}
-DEVICE_COUNT = "xla_force_host_platform_device_count"
-CPU_DEVICES_ENV = "MJX_STARTS_CPU_DEVICES"
+from envs.xla_cpu import (
+  CPU_DEVICES_ENV,
+  CPU_FLAGS,
+  DEVICE_COUNT,
+  OPT_OUT,
+  apply_on_import,
+  backend_started,
+  configure,
+  cpu_devices,
+  default_flags,
+  missing_flags,
+  quiet_mjx_import,
+  warn_if_missing,
+  xla_flags,
+)
 
-
-def cpu_devices() -> int:
-  """Host devices to ask XLA for: ``MJX_STARTS_CPU_DEVICES`` if set, else the cores this process may use."""
-  value = os.environ.get(CPU_DEVICES_ENV)
-  if value is None:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-  if not value.isdigit() or int(value) < 1:
-    raise ValueError(f"{CPU_DEVICES_ENV}: got {value!r}; allowed: a whole number >= 1")
-  return int(value)
-
-
-def default_flags() -> dict:
-  """Our flags: `CPU_FLAGS` and one host device per core."""
-  return {**CPU_FLAGS, DEVICE_COUNT: str(cpu_devices())}
-
+__all__ = [  # re-exported from envs.xla_cpu, under the names the entry points use
+  "CPU_DEVICES_ENV",
+  "CPU_FLAGS",
+  "DEVICE_COUNT",
+  "OPT_OUT",
+  "apply_on_import",
+  "backend_started",
+  "configure",
+  "cpu_devices",
+  "default_flags",
+  "missing_flags",
+  "quiet_mjx_import",
+  "warn_if_missing",
+  "xla_flags",
+  "SHARDING_SAFE_LAPACK",
+  "unsafe_lapack",
+]
 
 # LAPACK kernels that finished 10/10 with a program split over host devices (`benchmarks/xla_cpu_hang.py`,
 # the Cholesky cases; MJX's mass-matrix factorisation and solves). Any other may deadlock there.
@@ -83,122 +65,3 @@ def unsafe_lapack(hlo_text: str) -> list[str]:
   if tuple(int(p) for p in jaxlib.__version__.split(".")[:3] if p.isdigit()) >= (0, 11, 1):
     return []
   return sorted(set(re.findall(r"\b(lapack_\w+)", hlo_text)) - SHARDING_SAFE_LAPACK)
-
-
-def xla_flags(existing: str = "", extra: dict | None = None) -> str:
-  """`existing` XLA_FLAGS plus our CPU flags (and `extra`) that it does not set already."""
-  flags = existing.split()
-  named = {f.lstrip("-").split("=", 1)[0] for f in flags}
-  for name, value in {**default_flags(), **(extra or {})}.items():
-    if name not in named:
-      flags.append(f"--{name}={value}")
-  return " ".join(flags)
-
-
-def configure(extra: dict | None = None) -> str:
-  """Set ``XLA_FLAGS`` for this process (before JAX starts its backend) and import MJX quietly.
-
-  Returns the flags in force. XLA reads them once per process, when JAX creates its first backend;
-  after that a change has no effect.
-  """
-  if backend_started():
-    warn_if_missing()
-  os.environ["XLA_FLAGS"] = xla_flags(os.environ.get("XLA_FLAGS", ""), extra)
-  _import_mjx_quietly()
-  return os.environ["XLA_FLAGS"]
-
-
-OPT_OUT = "MJX_STARTS_NO_XLA_FLAGS"
-
-
-def apply_on_import() -> None:
-  """What importing `mjx_starts` or `envs` does: set our CPU flags in ``XLA_FLAGS`` (beside the user's
-  own, as `configure` does) while JAX's backend has not started, else `warn_if_missing`. Nothing when
-  ``MJX_STARTS_NO_XLA_FLAGS`` is set. Imports neither JAX nor MJX."""
-  if os.environ.get(OPT_OUT):
-    return
-  if backend_started():
-    warn_if_missing()
-  else:
-    os.environ["XLA_FLAGS"] = xla_flags(os.environ.get("XLA_FLAGS", ""))
-
-
-def backend_started() -> bool:
-  """Whether JAX has created its backends in this process (after which XLA ignores ``XLA_FLAGS``)."""
-  bridge = sys.modules.get("jax._src.xla_bridge")
-  if bridge is None:  # JAX not imported yet
-    return False
-  started = getattr(bridge, "backends_are_initialized", None)
-  return started() if started is not None else bool(getattr(bridge, "_backends", None))
-
-
-def missing_flags(flags: str | None = None) -> list[str]:
-  """Our CPU flags (``--name=value``) that `flags` (default: ``XLA_FLAGS``) does not name."""
-  named = {
-    f.lstrip("-").split("=", 1)[0] for f in (os.environ.get("XLA_FLAGS", "") if flags is None else flags).split()
-  }
-  return [f"--{n}={v}" for n, v in CPU_FLAGS.items() if n not in named]
-
-
-_warned = False
-
-
-def warn_if_missing() -> None:
-  """Warn, once per process, when JAX's CPU backend runs without our flags (too late to set them)."""
-  global _warned
-  missing = missing_flags()
-  if _warned or not missing or not _cpu_in_use():
-    return
-  _warned = True
-  flags = " ".join(missing)
-  warnings.warn(
-    f"mjx_starts: JAX's backend started before `import mjx_starts` / `import envs`, and XLA_FLAGS lacks "
-    f"{flags}; XLA reads XLA_FLAGS only when its backend starts, so in this process vmapped MJX on the CPU "
-    "can compile for many minutes (fusion emitters) or deadlock on few cores (scheduler). Fix: import envs "
-    "or mjx_starts (or call mjx_starts.runtime.configure()) before your first JAX computation, or start "
-    f"Python with XLA_FLAGS='{xla_flags(os.environ.get('XLA_FLAGS', ''))}'.",
-    RuntimeWarning,
-    stacklevel=_caller_level(),
-  )
-
-
-def _caller_level() -> int:
-  """`warnings.warn`'s stacklevel of the first frame outside `mjx_starts` and `envs` (the user's import),
-  counted as `warnings` counts: importlib's frames are skipped."""
-  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-  ours = (os.path.join(root, "mjx_starts") + os.sep, os.path.join(root, "envs") + os.sep)
-  frame, level = sys._getframe(1), 1
-  while frame.f_back is not None:
-    frame = frame.f_back
-    name = frame.f_code.co_filename
-    if "importlib" in name and "_bootstrap" in name:
-      continue
-    level += 1
-    if not name.startswith(ours):
-      break
-  return level
-
-
-def _cpu_in_use() -> bool:
-  try:
-    import jax
-
-    return jax.default_backend() == "cpu"
-  except Exception:  # a backend that failed to start: the warning is the safer side
-    return True
-
-
-# MJX's optional Warp backend (GPU-only, not used here) prints these two lines when Warp is not
-# installed; anything else it prints on import is passed through.
-_WARP_ABSENT = ("Failed to import warp: No module named 'warp'", "Failed to import mujoco_warp: No module named 'warp'")
-
-
-def _import_mjx_quietly():
-  if "mujoco.mjx" in sys.modules:
-    return
-  out = io.StringIO()
-  with contextlib.redirect_stdout(out):
-    import mujoco.mjx  # noqa: F401
-  for line in out.getvalue().splitlines():
-    if line.strip() not in _WARP_ABSENT:
-      print(line)

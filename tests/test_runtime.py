@@ -126,3 +126,29 @@ def test_unsafe_lapack_names_the_kernels_outside_mjxs_own():
   old = tuple(int(p) for p in jaxlib.__version__.split(".")[:3]) < (0, 11, 1)
   assert runtime.unsafe_lapack(text) == (["lapack_sgeqrf_ffi", "lapack_sorgqr_ffi"] if old else [])
   assert runtime.unsafe_lapack(text.split("%2")[0]) == []  # MJX's Cholesky and triangular solve
+
+
+def test_imports_print_nothing():
+  """`import envs, mjx_starts`, then MJX, Brax and an env, as a user's script does: no "Failed to import warp"
+  lines (MJX's optional Warp probe) and no Brax notice, on stdout or stderr."""
+  code = (
+    "import envs, mjx_starts\nfrom mujoco import mjx\nfrom brax import envs as brax_envs\n"
+    "envs.make('point_mass'); envs.make('hopper')\n"
+  )
+  out = _python(code, timeout=120)
+  assert out.returncode == 0, out.stderr
+  assert (out.stdout, out.stderr) == ("", "")
+
+
+def test_quiet_import_passes_other_lines_through(tmp_path):
+  """Only the two exact Warp-absent lines are dropped: anything else the probe prints still shows."""
+  (tmp_path / "probe.py").write_text(
+    "print(\"Failed to import warp: No module named 'warp'\")\nprint('Failed to import warp: libcuda.so not found')\n"
+  )
+  code = (
+    f"import sys; sys.path.insert(0, {str(tmp_path)!r})\n"
+    + "import envs.xla_cpu as x\nx._WARP_PROBE = 'probe'\nimport probe\n"
+  )
+  out = _python(code, timeout=60)
+  assert out.returncode == 0, out.stderr
+  assert out.stdout == "Failed to import warp: libcuda.so not found\n"

@@ -90,8 +90,52 @@ class PPO(NamedTuple):
 
 
 def make(cfg: Config, env) -> PPO:
+  """PPO on `env` as the shared loop's pure functions. The pieces, in the order the data flows: the
+  networks, the rollout's advantages, the loss, the update (epochs of minibatches) and one iteration."""
   p = cfg.ppo
   restarter, buffer = restarts.make(cfg.starts, env, p.num_envs)
+  nets = _networks(p, env)
+  layout = _Layout.of(p)
+  advantages = _advantages(p)
+  loss = _loss(p, nets, advantages)
+  update = _update(p, nets, layout, loss)
+  iteration = _iteration(cfg, nets, layout, advantages, update, restarter, buffer)
+  run = loop.make(
+    cfg,
+    env,
+    restarter,
+    buffer,
+    layout.batch,
+    TrainState,
+    nets.init,
+    iteration,
+    act=lambda ts, obs, k: nets.act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval),
+  )
+  return PPO(
+    init=run.init,
+    chunk=run.chunk,
+    train=run.train,
+    iterate=run.iterate,
+    act=nets.act,
+    steps_per_iter=layout.batch,
+    iters_per_chunk=run.iters_per_chunk,
+    num_chunks=run.num_chunks,
+  )
+
+
+class _Nets(NamedTuple):
+  policy: Any
+  value: Any
+  dist: Any  # distributions.get(ppo.distribution)
+  optimizer: Any
+  obs_norm: Any  # normalize.make(ppo.normalize_obs)
+  act: Any  # act(params, obs_stats, obs, key, deterministic=False) -> action
+  init: Any  # init(k_policy, k_value) -> {'params', 'opt_state'}
+
+
+def _networks(p, env) -> _Nets:
+  """The policy (paper: 2 x 64 tanh, Gaussian with a free log-std; or Brax's state-dependent scale),
+  the value net, Adam (optionally after global-norm clipping) and the observation normaliser."""
   dist = distributions.get(p.distribution)
   policy_hidden = p.hidden if p.policy_hidden is None else p.policy_hidden
   value_hidden = p.hidden if p.value_hidden is None else p.value_hidden
@@ -102,36 +146,56 @@ def make(cfg: Config, env) -> PPO:
   value = Value(value_hidden, p.activation, p.kernel_init)
   clip = [] if p.max_grad_norm is None else [optax.clip_by_global_norm(p.max_grad_norm)]
   optimizer = optax.chain(*clip, optax.adam(p.learning_rate, eps=p.adam_eps))
-  steps_per_iter = p.num_envs * p.unroll_length
-  batch = steps_per_iter
-  seg = p.unroll_length if p.gae_segment is None else p.gae_segment
-  num_segments = p.num_envs * (p.unroll_length // seg)
-  units = num_segments if p.recompute_advantages else batch  # what minibatches are drawn from (config.PPO checks)
   obs_norm = normalize.make(p.normalize_obs)
-  norm = obs_norm.apply
 
   def act(params, stats, obs, key, deterministic=False):
-    loc, scale = policy.apply(params["policy"], norm(stats, obs))
+    loc, scale = policy.apply(params["policy"], obs_norm.apply(stats, obs))
     if deterministic:
       return dist.mode(loc)
     return dist.squash(dist.sample(loc, scale, key))
 
-  def init_agent(k_policy, k_value) -> dict:
+  def init(k_policy, k_value) -> dict:
     dummy = jnp.zeros((1, env.observation_size))
     params = {"policy": policy.init(k_policy, dummy), "value": value.init(k_value, dummy)}
     return {"params": params, "opt_state": optimizer.init(params)}
 
-  def segments(x):
-    """[L, N, ...] -> [seg, L / seg * N, ...]: each column one segment of consecutive steps of one env."""
-    x = x.reshape((p.unroll_length // seg, seg) + x.shape[1:])
-    return jnp.swapaxes(x, 0, 1).reshape((seg, num_segments) + x.shape[3:])
+  return _Nets(policy, value, dist, optimizer, obs_norm, act, init)
 
-  def unsegment(x):
-    x = x.reshape((seg, p.unroll_length // seg, p.num_envs) + x.shape[2:])
-    return jnp.swapaxes(x, 0, 1).reshape((p.unroll_length, p.num_envs) + x.shape[3:])
+
+class _Layout(NamedTuple):
+  """How a rollout [L, N] is cut: into `num_segments` GAE segments of `seg` consecutive steps of one env,
+  and into minibatches drawn from `units` (whole segments when advantages are recomputed, else steps)."""
+
+  unroll_length: int
+  num_envs: int
+  seg: int
+  num_segments: int
+  batch: int  # steps per iteration, all envs
+  units: int
+
+  @staticmethod
+  def of(p) -> _Layout:
+    seg = p.unroll_length if p.gae_segment is None else p.gae_segment
+    num_segments = p.num_envs * (p.unroll_length // seg)
+    batch = p.num_envs * p.unroll_length
+    units = num_segments if p.recompute_advantages else batch  # config.PPO checks the minibatch split
+    return _Layout(p.unroll_length, p.num_envs, seg, num_segments, batch, units)
+
+  def segments(self, x):
+    """[L, N, ...] -> [seg, L / seg * N, ...]: each column one segment of consecutive steps of one env."""
+    x = x.reshape((self.unroll_length // self.seg, self.seg) + x.shape[1:])
+    return jnp.swapaxes(x, 0, 1).reshape((self.seg, self.num_segments) + x.shape[3:])
+
+  def unsegment(self, x):
+    x = x.reshape((self.seg, self.unroll_length // self.seg, self.num_envs) + x.shape[2:])
+    return jnp.swapaxes(x, 0, 1).reshape((self.unroll_length, self.num_envs) + x.shape[3:])
+
+
+def _advantages(p):
+  """advantages(d, v, v_next) -> (delta, adv, target) of segment-shaped data d [seg, M] (`gae` with
+  this config's reward scaling, gamma, lambda, truncation rule and advantage)."""
 
   def advantages(d, v, v_next):
-    """(delta, adv, target) of segment-shaped data d [seg, M] with values v, v_next [seg, M]."""
     return gae(
       p.reward_scaling * d["reward"],
       d["terminated"],
@@ -144,7 +208,13 @@ def make(cfg: Config, env) -> PPO:
       advantage=p.advantage,
     )
 
-  # --- the loss -----------------------------------------------------------------------------------
+  return advantages
+
+
+def _loss(p, nets: _Nets, advantages):
+  """loss(params, mb, key) -> (total, info): the clipped surrogate, the value loss and the entropy bonus."""
+  policy, value, dist = nets.policy, nets.value, nets.dist
+
   def loss_fn(params, mb, key):
     loc, scale = policy.apply(params["policy"], mb["obs"])
     v = value.apply(params["value"], mb["obs"])
@@ -173,7 +243,54 @@ def make(cfg: Config, env) -> PPO:
       "clip_frac": (jnp.abs(ratio - 1) > p.clip_eps).mean(),
     }
 
-  # --- one iteration: rollout, buffer insert, update ------------------------------------------------
+  return loss_fn
+
+
+def _update(p, nets: _Nets, layout: _Layout, loss_fn):
+  """update(params, opt_state, d, adv, target, key) -> ((params, opt_state), info [epochs, minibatches]):
+  `update_epochs` passes over the rollout's data `d` (segment-shaped), each in `num_minibatches` Adam
+  steps on a fresh permutation of whole segments (advantages recomputed in the loss) or of steps."""
+
+  def update(params, opt_state, d, adv, target, key):
+    if p.recompute_advantages:  # minibatches of whole segments: [M, seg, ...]
+      data = {k: v for k, v in d.items() if k != "next_obs"}
+      data["last_next_obs"] = d["next_obs"][-1:]
+      data = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), data)
+      shuffle = lambda x, perm: jnp.swapaxes(x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), 1, 2)
+    else:  # minibatches of steps: [batch, ...]
+      data = {"obs": d["obs"], "raw_action": d["raw_action"], "logp": d["logp"], "adv": adv, "target": target}
+      if p.value_clip:
+        data["v_old"] = d["v_old"]
+      data = jax.tree.map(lambda x: x.reshape((layout.batch,) + x.shape[2:]), data)
+      shuffle = lambda x, perm: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:])
+
+    def epoch(carry, k):
+      params, opt_state = carry
+      perm = jax.random.permutation(k, layout.units)
+      mbs = jax.tree.map(lambda x: shuffle(x, perm), data)
+
+      def minibatch(carry, x):
+        params, opt_state = carry
+        mb, k_mb = x
+        grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, k_mb)
+        updates, opt_state = nets.optimizer.update(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), info
+
+      k_mbs = jax.random.split(jax.random.fold_in(k, 1), p.num_minibatches)
+      return jax.lax.scan(minibatch, (params, opt_state), (mbs, k_mbs))
+
+    return jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, p.update_epochs))
+
+  return update
+
+
+def _iteration(cfg: Config, nets: _Nets, layout: _Layout, advantages, update, restarter, buffer):
+  """iteration(state, _) -> (state, metrics): a rollout of `unroll_length` steps from every env, its TD
+  errors fed to the start buffer (paper 4.3.1), then the update."""
+  p = cfg.ppo
+  policy, value, dist, obs_norm = nets.policy, nets.value, nets.dist, nets.obs_norm
+  norm = obs_norm.apply
+
   def iteration(ts: TrainState, _):
     key, k_roll, k_upd = jax.random.split(ts.key, 3)
     stats, params = ts.obs_stats, ts.params
@@ -190,43 +307,15 @@ def make(cfg: Config, env) -> PPO:
       stats = obs_norm.update(stats, tr["obs"])
     d = {k: tr[k] for k in ("reward", "terminated", "truncated", "done")}
     d.update(obs=norm(stats, tr["obs"]), next_obs=norm(stats, tr["next_obs"]), **tr["aux"])
-    d = jax.tree.map(segments, d)
+    d = jax.tree.map(layout.segments, d)
     d["v_next"] = value.apply(params["value"], d["next_obs"])
     v_old = value.apply(params["value"], d["obs"])
     if p.value_clip:
       d["v_old"] = v_old
     delta, adv, target = advantages(d, v_old, d["v_next"])
-    td = unsegment(delta)
-    buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, td)
+    buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, layout.unsegment(delta))
 
-    if p.recompute_advantages:  # minibatches of whole segments: [M, seg, ...]
-      data = {k: v for k, v in d.items() if k != "next_obs"}
-      data["last_next_obs"] = d["next_obs"][-1:]
-      data = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), data)
-      shuffle = lambda x, perm: jnp.swapaxes(x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), 1, 2)
-    else:  # minibatches of steps: [batch, ...]
-      data = {"obs": d["obs"], "raw_action": d["raw_action"], "logp": d["logp"], "adv": adv, "target": target}
-      if p.value_clip:
-        data["v_old"] = d["v_old"]
-      data = jax.tree.map(lambda x: x.reshape((batch,) + x.shape[2:]), data)
-      shuffle = lambda x, perm: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:])
-
-    def epoch(carry, k):
-      params, opt_state = carry
-      perm = jax.random.permutation(k, units)
-      mbs = jax.tree.map(lambda x: shuffle(x, perm), data)
-
-      def minibatch(carry, x):
-        params, opt_state = carry
-        mb, k_mb = x
-        grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, k_mb)
-        updates, opt_state = optimizer.update(grads, opt_state, params)
-        return (optax.apply_updates(params, updates), opt_state), info
-
-      k_mbs = jax.random.split(jax.random.fold_in(k, 1), p.num_minibatches)
-      return jax.lax.scan(minibatch, (params, opt_state), (mbs, k_mbs))
-
-    (params, opt_state), info = jax.lax.scan(epoch, (params, ts.opt_state), jax.random.split(k_upd, p.update_epochs))
+    (params, opt_state), info = update(params, ts.opt_state, d, adv, target, k_upd)
     if p.obs_stats_update == "after":
       stats = obs_norm.update(stats, tr["obs"])
     metrics = {k: v.mean() for k, v in info.items()}
@@ -238,24 +327,4 @@ def make(cfg: Config, env) -> PPO:
     )
     return ts, metrics
 
-  run = loop.make(
-    cfg,
-    env,
-    restarter,
-    buffer,
-    steps_per_iter,
-    TrainState,
-    init_agent,
-    iteration,
-    act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval),
-  )
-  return PPO(
-    init=run.init,
-    chunk=run.chunk,
-    train=run.train,
-    iterate=run.iterate,
-    act=act,
-    steps_per_iter=steps_per_iter,
-    iters_per_chunk=run.iters_per_chunk,
-    num_chunks=run.num_chunks,
-  )
+  return iteration

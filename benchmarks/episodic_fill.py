@@ -1,4 +1,4 @@
-"""What the episodic start buffer holds during a Figure 2 PPO run (README, "Figure 2 on the CPU").
+"""What the episodic start buffer holds during a Figure 2 PPO run (docs/figure2.md).
 
     python benchmarks/episodic_fill.py [--seeds 2] [--steps 40000] [--ratio 0.4] [--every 10000]
 

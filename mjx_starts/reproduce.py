@@ -80,7 +80,7 @@ FIGURES = {
     hit_within=50_000,
     keep=42,
   ),
-  # Not a paper figure: Figure 2's PPO protocol on our harder 4-joint FetchReach (README, Environments).
+  # Not a paper figure: Figure 2's PPO protocol on our harder 4-joint FetchReach (docs/environments.md).
   "fig2_joints": Figure(
     "fig2_joints",
     "FetchReachJoints, PPO (Figure 2 protocol)",

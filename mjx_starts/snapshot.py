@@ -1,4 +1,4 @@
-"""Exact simulator snapshots: the one place that knows which fields make a state (README, "How it works").
+"""Exact simulator snapshots: the one place that knows which fields make a state (docs/design.md).
 
 A start buffer stores emulator states, never bare observations (paper 4.3.1). A `Snapshot` holds the
 named `mjx.Data` fields that make a restore exact, plus the env's own episode state (`info`, which

@@ -6,7 +6,7 @@
 # minibatches of 50 (Baselines: 2,048 steps, 32 minibatches of 64; 2,000 makes the 10/20/40/60 % slot
 # ratios exact at 20 envs: 2/4/8/12 buffer slots).
 # Total steps: the paper does not print Figure 2's axis; 300k steps (6,000 episodes) is our choice: on
-# the matched FetchReach every arm is at 90 % well before it (README, "Figure 2").
+# the matched FetchReach every arm is at 90 % well before it (docs/figure2.md).
 # Evaluation: stochastic (sampled actions), as the paper's PPO (only its DDPG evaluations are greedy);
 # `ppo.deterministic_eval: true` evaluates the mean action. The paper evaluates one episode every 200
 # steps; we run the same number of evaluation episodes, pooled: 20 episodes every 4,000 steps (75

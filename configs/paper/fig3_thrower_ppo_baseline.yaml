@@ -11,7 +11,7 @@
 # hits the goal (metric eval_any_success). Seeds are filtered after the run (mjx_starts.reproduce):
 # only seeds with a training goal hit from an original start in their first 50,000 steps count.
 # Seeds run: 144, so that at least 42 are kept. Measured hit rate: 8/16 seeds (the CPU-scale run of
-# README "Figure 3 at a CPU scale": this config's first 50,000 steps for seeds 0-15, 2-core CPU,
+# docs/figure3.md: this config's first 50,000 steps for seeds 0-15, 2-core CPU,
 # 2026-12-15). 144 is the smallest multiple of 8 that keeps 42 with probability 0.95 under that rate's
 # uncertainty (mjx_starts.reproduce.seeds_needed, Beta-Binomial predictive).
 name: fig3_thrower_ppo_baseline

@@ -57,10 +57,67 @@ def first_unsolved(candidates: jax.Array, distances: jax.Array, threshold: float
   return jnp.where(jnp.any(ok), candidates[jnp.argmax(ok)], fallback)
 
 
-class FetchReach(Env):
-  """Reach a random 3-D goal with a Fetch-like gripper; sparse −1/0 reward (paper 5.1.1)."""
+class ReachBase(Env):
+  """What FetchReach and FetchReachJoints share (paper 5.1.1): a model with one goal mocap body, `n_substeps`
+  MJX steps per env step, a goal never solved at the start, the sparse −1/0 reward within
+  `distance_threshold` of the goal, no terminal states, and ``state.metrics`` ``success`` and ``distance``.
+
+  A subclass supplies the arm: `grip` (the gripper position ``[3]`` of an ``mjx.Data``), `_initial_data`,
+  `_sample_goal`, `_ctrl` (the servo targets of a clipped action) and `_obs`, and its `observation_size`.
+  """
 
   episode_length = 50
+
+  def __init__(self, xml: str, n_substeps: int, action_scale: float, distance_threshold: float, num_goal_draws: int):
+    self.mj_model = mujoco.MjModel.from_xml_path(xml)
+    self.sys = mjx.put_model(self.mj_model)
+    self.n_substeps = n_substeps
+    self.action_scale = action_scale
+    self.distance_threshold = distance_threshold
+    self.num_goal_draws = num_goal_draws
+    self.dt = float(self.mj_model.opt.timestep) * n_substeps
+
+  # --- brax.envs.base.Env
+  @property
+  def action_size(self) -> int:
+    return 4
+
+  @property
+  def backend(self) -> str:
+    return "mjx"
+
+  def reset(self, rng: jax.Array) -> State:
+    """The fixed initial pose; a goal from `_sample_goal`, never already solved."""
+    data = self._initial_data()
+    grip = self.grip(data)
+    goal = self._sample_goal(rng, data, grip)
+    data = data.replace(mocap_pos=data.mocap_pos.at[0].set(goal))
+    dist = jnp.linalg.norm(grip - goal)
+    zero = jnp.zeros((), jnp.float32)
+    metrics = {"success": (dist <= self.distance_threshold).astype(jnp.float32), "distance": dist}
+    return State(data, self._obs(data, goal), zero, zero, metrics, {"goal": goal})
+
+  def step(self, state: State, action: jax.Array) -> State:
+    data = state.pipeline_state
+    goal = state.info["goal"]
+    action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
+    data = data.replace(ctrl=self._ctrl(data, action))
+    data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
+    dist = jnp.linalg.norm(self.grip(data) - goal).astype(jnp.float32)
+    success = (dist <= self.distance_threshold).astype(jnp.float32)
+    reward = success - 1.0
+    metrics = {**state.metrics, "success": success, "distance": dist}  # keys a wrapper added pass through
+    return state.replace(
+      pipeline_state=data,
+      obs=self._obs(data, goal),
+      reward=reward,
+      done=jnp.zeros((), jnp.float32),
+      metrics=metrics,
+    )
+
+
+class FetchReach(ReachBase):
+  """Reach a random 3-D goal with a Fetch-like gripper; sparse −1/0 reward (paper 5.1.1)."""
 
   def __init__(
     self,
@@ -70,67 +127,29 @@ class FetchReach(Env):
     distance_threshold: float = 0.05,
     num_goal_draws: int = 8,
   ):
-    self.mj_model = mujoco.MjModel.from_xml_path(_XML)
-    self.sys = mjx.put_model(self.mj_model)
-    self.n_substeps = n_substeps
-    self.action_scale = action_scale
+    super().__init__(_XML, n_substeps, action_scale, distance_threshold, num_goal_draws)
     self.target_range = target_range
-    self.distance_threshold = distance_threshold
-    self.num_goal_draws = num_goal_draws
-    self.dt = float(self.mj_model.opt.timestep) * n_substeps
     self._origin = jnp.asarray(self.mj_model.body("gripper").pos + self.mj_model.site("grip").pos, jnp.float32)
     self._workspace = jnp.asarray(self.mj_model.actuator_ctrlrange[:3, 1], jnp.float32)
 
-  # --- brax.envs.base.Env
   @property
   def observation_size(self) -> int:
     return 13
-
-  @property
-  def action_size(self) -> int:
-    return 4
-
-  @property
-  def backend(self) -> str:
-    return "mjx"
 
   def grip(self, data: mjx.Data) -> jax.Array:
     """The gripper position ``[3]`` (world frame) of `data`'s ``qpos``: the slides move it without rotation."""
     return (self._origin + data.qpos[:3]).astype(jnp.float32)
 
-  def reset(self, rng: jax.Array) -> State:
-    """Fixed initial robot pose; goal uniform in the cube, resampled while already solved."""
-    data = mjx.forward(self.sys, mjx.make_data(self.sys))
-    grip = self.grip(data)
-    goal = self._sample_goal(rng, grip)
-    data = data.replace(mocap_pos=data.mocap_pos.at[0].set(goal))
-    info = {"goal": goal}
-    dist = jnp.linalg.norm(grip - goal)
-    zero = jnp.zeros((), jnp.float32)
-    metrics = {"success": (dist <= self.distance_threshold).astype(jnp.float32), "distance": dist}
-    return State(data, self._obs(data, goal), zero, zero, metrics, info)
+  # --- what ReachBase asks of the arm
+  def _initial_data(self) -> mjx.Data:
+    return mjx.forward(self.sys, mjx.make_data(self.sys))
 
-  def step(self, state: State, action: jax.Array) -> State:
-    data = state.pipeline_state
-    goal = state.info["goal"]
-    action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
+  def _ctrl(self, data: mjx.Data, action: jax.Array) -> jax.Array:
+    """Servo targets: the current gripper position plus ``a[:3] * action_scale``, within the workspace."""
     target = data.qpos[:3] + self.action_scale * action[:3]
-    data = data.replace(ctrl=jnp.clip(target, -self._workspace, self._workspace))
-    data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
-    dist = jnp.linalg.norm(self.grip(data) - goal).astype(jnp.float32)
-    success = (dist <= self.distance_threshold).astype(jnp.float32)
-    reward = success - 1.0
-    metrics = {"success": success, "distance": dist}
-    return state.replace(
-      pipeline_state=data,
-      obs=self._obs(data, goal),
-      reward=reward,
-      done=jnp.zeros((), jnp.float32),
-      metrics=metrics,
-    )
+    return jnp.clip(target, -self._workspace, self._workspace)
 
-  # --- helpers
-  def _sample_goal(self, rng: jax.Array, grip: jax.Array) -> jax.Array:
+  def _sample_goal(self, rng: jax.Array, data: mjx.Data, grip: jax.Array) -> jax.Array:
     """First of ``num_goal_draws`` uniform draws that is not solved; if all are (p < 1e-13),
     the last draw pushed out radially to 1.2 × the threshold. Branch-free, vmap-safe."""
     offsets = jax.random.uniform(rng, (self.num_goal_draws, 3), jnp.float32, -self.target_range, self.target_range)

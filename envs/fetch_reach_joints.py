@@ -4,8 +4,8 @@ The paper's agent "control[s] its 4 controllable joints in order to move the gri
 position". This env is that reading: the action moves the shoulder pan, shoulder lift, elbow flex
 and wrist flex joints of a Fetch-like arm, so the agent must learn the arm's (nonlinear, redundant)
 kinematics, where ``fetch_reach`` hands it a Cartesian gripper. It exists because PPO solves
-``fetch_reach`` within ~90k steps, too fast for a start buffer to show a gain (README,
-"Environments").
+``fetch_reach`` within ~90k steps, too fast for a start buffer to show a gain (docs/environments.md).
+Constructor, reset, step and reward are `envs.fetch_reach.ReachBase`'s; this module supplies the arm.
 
 Task: move the gripper to a goal drawn as the gripper position of a random joint configuration,
 ``q_goal = clip(q_start + U(-goal_range, goal_range)^4, joint ranges)``, so every goal is reachable.
@@ -40,8 +40,7 @@ the step, i.e. from the forward pass of the last substep (10 ms behind ``qpos``)
 of the goal after this step; episode success = its value at the last step), ``distance``.
 
 Speed: ~18,000 env steps/s at 64 envs on 2 shared CPU cores (``fetch_reach``: ~40,000 in the same
-run); see ``benchmarks/README.md``, "Environments". Learning (PPO, paper protocol): README,
-"Environments".
+run); see ``benchmarks/README.md``, "Environments". Learning (PPO, paper protocol): docs/environments.md.
 """
 
 from __future__ import annotations
@@ -52,20 +51,17 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs.fetch_reach import first_unsolved
+from envs.fetch_reach import ReachBase, first_unsolved
 
 _XML = os.path.join(os.path.dirname(__file__), "fetch_reach_joints.xml")
 # Added to the start pose to make the fallback goal (0.24 m from the start gripper).
 _FALLBACK_OFFSET = (0.4, -0.4, 0.4, 0.0)
 
 
-class FetchReachJoints(Env):
+class FetchReachJoints(ReachBase):
   """Reach a random reachable 3-D goal by moving 4 arm joints; sparse −1/0 reward (paper 5.1.1)."""
-
-  episode_length = 50
 
   def __init__(
     self,
@@ -75,14 +71,8 @@ class FetchReachJoints(Env):
     distance_threshold: float = 0.05,
     num_goal_draws: int = 8,
   ):
-    self.mj_model = mujoco.MjModel.from_xml_path(_XML)
-    self.sys = mjx.put_model(self.mj_model)
-    self.n_substeps = n_substeps
-    self.action_scale = action_scale
+    super().__init__(_XML, n_substeps, action_scale, distance_threshold, num_goal_draws)
     self.goal_range = goal_range
-    self.distance_threshold = distance_threshold
-    self.num_goal_draws = num_goal_draws
-    self.dt = float(self.mj_model.opt.timestep) * n_substeps
     self._grip_site = self.mj_model.site("grip").id
     key = self.mj_model.key("start")
     self.q_start = jnp.asarray(key.qpos, jnp.float32)
@@ -98,50 +88,25 @@ class FetchReachJoints(Env):
     mujoco.mj_kinematics(self.mj_model, data)
     return data.site_xpos[self._grip_site].copy()
 
-  # --- brax.envs.base.Env
   @property
   def observation_size(self) -> int:
     return 14
 
-  @property
-  def action_size(self) -> int:
-    return 4
+  def grip(self, data: mjx.Data) -> jax.Array:
+    """The gripper site's position ``[3]`` from `data`'s forward pass (10 ms behind ``qpos`` after a step)."""
+    return data.site_xpos[self._grip_site]
 
-  @property
-  def backend(self) -> str:
-    return "mjx"
-
-  def reset(self, rng: jax.Array) -> State:
-    """Fixed initial pose (the ``start`` keyframe); goal of a random joint configuration, never solved."""
+  # --- what ReachBase asks of the arm
+  def _initial_data(self) -> mjx.Data:
+    """The ``start`` keyframe, servos holding it."""
     data = mjx.make_data(self.sys)
     data = data.replace(qpos=self.q_start, ctrl=self.q_start)
-    data = mjx.forward(self.sys, data)
-    grip = data.site_xpos[self._grip_site]
-    goal = self._sample_goal(rng, data, grip)
-    data = data.replace(mocap_pos=data.mocap_pos.at[0].set(goal))
-    dist = jnp.linalg.norm(grip - goal)
-    zero = jnp.zeros((), jnp.float32)
-    metrics = {"success": (dist <= self.distance_threshold).astype(jnp.float32), "distance": dist}
-    return State(data, self._obs(data, goal), zero, zero, metrics, {"goal": goal})
+    return mjx.forward(self.sys, data)
 
-  def step(self, state: State, action: jax.Array) -> State:
-    data = state.pipeline_state
-    goal = state.info["goal"]
-    action = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
-    target = jnp.clip(data.qpos + self.action_scale * action, self._lo, self._hi)
-    data = data.replace(ctrl=target)
-    data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.sys, d), data)
-    dist = jnp.linalg.norm(data.site_xpos[self._grip_site] - goal).astype(jnp.float32)
-    success = (dist <= self.distance_threshold).astype(jnp.float32)
-    return state.replace(
-      pipeline_state=data,
-      obs=self._obs(data, goal),
-      reward=success - 1.0,
-      done=jnp.zeros((), jnp.float32),
-      metrics={"success": success, "distance": dist},
-    )
+  def _ctrl(self, data: mjx.Data, action: jax.Array) -> jax.Array:
+    """Servo targets: the current joint positions plus ``a * action_scale``, within the joint ranges."""
+    return jnp.clip(data.qpos + self.action_scale * action, self._lo, self._hi)
 
-  # --- helpers
   def goal_joint_draws(self, rng: jax.Array) -> jax.Array:
     """The ``[num_goal_draws, 4]`` joint configurations whose gripper positions are the goal candidates."""
     offsets = jax.random.uniform(rng, (self.num_goal_draws, 4), jnp.float32, -self.goal_range, self.goal_range)
@@ -156,4 +121,4 @@ class FetchReachJoints(Env):
     return first_unsolved(goals, dist, self.distance_threshold, self._fallback_goal).astype(jnp.float32)
 
   def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:
-    return jnp.concatenate([data.qpos, data.qvel, data.site_xpos[self._grip_site], goal]).astype(jnp.float32)
+    return jnp.concatenate([data.qpos, data.qvel, self.grip(data), goal]).astype(jnp.float32)

@@ -4,10 +4,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
+# The venv's own pip (Python 3.10+ ships one that installs editable pyproject packages); --no-compile skips
+# byte-compiling every installed file (Python compiles the modules it imports, once, on first use).
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/pip install -q --no-compile -e '.[test]'
 	touch $(STAMP)
 
 .PHONY: install train test test-all lint format bench anchors
@@ -18,6 +19,7 @@ train: $(STAMP)
 
 # The quick suite (no `slow` end-to-end runs), one pytest worker per core, compiled at XLA's optimisation
 # level 0 (tests/conftest.py); `make test-all` is what CI runs: everything but `heavy`, at XLA's own level.
+# Timings: docs/performance.md.
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder $(ARGS)
 

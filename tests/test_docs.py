@@ -1,5 +1,5 @@
-"""The front door: every relative link in README.md and docs/ resolves to a file, and every `#anchor` to a
-heading of its page (GitHub's rule); the README stays about one screen per topic (~200 lines)."""
+"""The front door: every relative link in README.md, benchmarks/README.md and docs/ resolves to a file, and
+every `#anchor` to a heading of its page (GitHub's rule); the README stays about one screen per topic."""
 
 import os
 import re
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+PAGES = [ROOT / "README.md", ROOT / "benchmarks" / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 _FENCE = re.compile(r"^```.*?^```", re.S | re.M)
 _CODE = re.compile(r"`[^`\n]*`")

@@ -80,7 +80,7 @@ class PointMass(Env):
       done = jnp.zeros((), jnp.float32)
     else:
       done = (jnp.max(jnp.abs(data.qpos)) > 1.0).astype(jnp.float32)
-    metrics = {"success": self._success(data, goal)}
+    metrics = {**state.metrics, "success": self._success(data, goal)}  # keys a wrapper added pass through
     return state.replace(
       pipeline_state=data, obs=self._obs(data, goal), reward=reward.astype(jnp.float32), done=done, metrics=metrics
     )

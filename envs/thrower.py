@@ -198,6 +198,7 @@ class Thrower(Env):
       "landed": landed_new.astype(jnp.float32),
     }
     metrics = {
+      **state.metrics,  # keys a wrapper added pass through
       "success": success,
       "table_hit": table_hit.astype(jnp.float32),
       "held": info["held"],

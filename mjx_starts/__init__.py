@@ -11,6 +11,10 @@ from mjx_starts import runtime as _runtime
 
 _runtime.apply_on_import()
 
+from mjx_starts import compat as _compat  # noqa: E402  (after the XLA flags)
+
+_compat.install()  # Brax 0.14's trainers call jax.device_put_replicated, which JAX 0.10 removed
+
 try:
   __version__ = _metadata.version("mjx_starts")
 except _metadata.PackageNotFoundError:  # run from a source tree that was never installed

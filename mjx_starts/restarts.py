@@ -180,32 +180,53 @@ class State:
   key: jax.Array
 
 
+@chex.dataclass(frozen=True)
+class Starts:
+  """The starts of one step's restarts [N]: for every env, the state it restarts from if it is done.
+
+  `env` holds, row by row, a buffered start where `from_buffer`, else an original start; `t` and
+  `horizon` are that start's episodic step and the steps it may run. Rows of envs that are not done
+  are filler: merge with `jnp.where(done, ...)`.
+  """
+
+  env: Any
+  t: jax.Array
+  horizon: jax.Array
+  from_buffer: jax.Array
+
+
 class Restarter:
   """Binds an env, a `Config`, a buffer namespace (from `mjx_starts.buffers`) and `num_envs`.
 
   Pure functions over `State`: `init(key, buffer_state)` and
   `step(state, action, buffer_state, ratio, train_steps) -> (state, transition, buffer_state)`.
+  `step` is built from three pieces that a trainer with its own step (Brax's wrappers:
+  `mjx_starts.brax_starts`) calls the same way: `record` (episode returns and the episodic buffer's
+  trajectories), `restart` (which start each done env takes, and the pools' refresh) and `merge`.
+  `episode_length` is the time limit T (default: `env.episode_length`).
   """
 
-  def __init__(self, env, cfg: Config, num_envs: int, buffer=None):
+  def __init__(self, env, cfg: Config, num_envs: int, buffer=None, episode_length: Optional[int] = None):
     if cfg.buffer != "none" and buffer is None:
       raise ValueError(f"restarts.buffer is {cfg.buffer!r} but no buffer namespace was given")
     if not isinstance(num_envs, int) or num_envs < 1:
       raise ValueError(f"num_envs: got {num_envs!r}; allowed: a positive integer")
     self.env, self.cfg, self.num_envs, self.buffer = env, cfg, num_envs, buffer
-    self.T = int(env.episode_length)
+    self.T = int(env.episode_length if episode_length is None else episode_length)
     self.pool_size = cfg.pool_size or num_envs
     self.refresh = min(self.pool_size, cfg.refresh or -(-self.pool_size // 8))
     self.horizon = cfg.horizon or self.T
 
   # ----------------------------------------------------------------------------------------------
-  def example_item(self, key=None):
+  def example_item(self, key=None, env_state=None):
     """One unbatched buffer item of this env: {'snap': Snapshot, 't': int32} (flat) or a Snapshot.
 
-    The reset is jitted: called eagerly from a user's script, an MJX reset runs op by op, ~700 small
-    compiles (inside a traced function the jit is inlined)."""
-    state = jax.jit(self.env.reset)(jax.random.PRNGKey(0) if key is None else key)
-    snap = snapshot.take(self.env, state)
+    Taken from `env_state` (one unbatched env state) when given, else from a reset. The reset is
+    jitted: called eagerly from a user's script, an MJX reset runs op by op, ~700 small compiles
+    (inside a traced function the jit is inlined)."""
+    if env_state is None:
+      env_state = jax.jit(self.env.reset)(jax.random.PRNGKey(0) if key is None else key)
+    snap = snapshot.take(self.env, env_state)
     if self.cfg.buffer == "flat":
       return {"snap": snap, "t": jnp.zeros((), jnp.int32)}
     return snap
@@ -215,9 +236,15 @@ class Restarter:
 
   def init(self, key, buffer_state=None) -> State:
     k_env, k_pool, k_next = jax.random.split(key, 3)
+    return self.init_from(self._reset(k_env, self.num_envs), k_pool, k_next)
+
+  def init_from(self, env_state, pool_key, key) -> State:
+    """The state of envs that start at `env_state` [N] (original starts); the pools drawn with `pool_key`.
+
+    `env_state` may be None: a trainer that keeps the env states itself (`mjx_starts.brax_starts`)
+    keeps only the bookkeeping here; `n` is then `num_envs`."""
     n, p = self.num_envs, self.pool_size
-    env_state = self._reset(k_env, n)
-    pool_env = self._reset(k_pool, p)
+    pool_env = self._reset(pool_key, p)
     pool = Pool(
       env=pool_env,
       t=jnp.zeros(p, jnp.int32),
@@ -229,7 +256,7 @@ class Restarter:
     )
     traj = None
     if self.cfg.buffer == "episodic":
-      snap = snapshot.take(self.env, env_state)
+      snap = snapshot.take(self.env, pool_env if env_state is None else env_state)
       traj = {
         "states": jax.tree.map(lambda x: jnp.zeros((n, self.T) + x.shape[1:], x.dtype), snap),
         "rewards": jnp.zeros((n, self.T), jnp.float32),
@@ -245,7 +272,7 @@ class Restarter:
       traj=traj,
       originals=pool,
       buffered=pool,
-      key=k_next,
+      key=key,
     )
 
   # ----------------------------------------------------------------------------------------------
@@ -351,14 +378,11 @@ class Restarter:
     episode's first step, the flat-buffer slot its state was restored from; -1 elsewhere) and
     start_sampled_at (int32 [N]: the buffer's `writes` when that slot was sampled).
     """
-    k_slots, k_refill, k_next = jax.random.split(state.key, 3)
     pre = state.env
     nxt = jax.vmap(self.env.step)(pre, action)
-    steps = state.steps + 1
     terminated = nxt.done > 0
-    truncated = (steps >= state.horizon) & ~terminated
+    truncated = (state.steps + 1 >= state.horizon) & ~terminated
     done = terminated | truncated
-    ep_return = state.ep_return + nxt.reward
 
     transition = {
       "obs": pre.obs,
@@ -369,86 +393,111 @@ class Restarter:
       "truncated": truncated.astype(jnp.float32),
       "done": done.astype(jnp.float32),
       "from_buffer": state.from_buffer,
-      "episode_return": ep_return,
-      "episode_length": steps,
+      "episode_return": state.ep_return + nxt.reward,
+      "episode_length": state.steps + 1,
       "metrics": nxt.metrics,
       "t": state.t,
     }
-    traj = state.traj
     if self.cfg.buffer == "flat":
       transition["snap"] = snapshot.take(self.env, pre)
       first = (state.steps == 0) & state.from_buffer
       transition["start_index"] = jnp.where(first, state.origin.index, -1)
       transition["start_sampled_at"] = state.origin.sampled_at
-    elif self.cfg.buffer == "episodic":
-      idx = jnp.arange(self.num_envs)
-      pos = jnp.minimum(state.steps, self.T - 1)
-      traj = {
-        "states": jax.tree.map(lambda a, v: a.at[idx, pos].set(v), traj["states"], snapshot.take(self.env, pre)),
-        "rewards": traj["rewards"].at[idx, pos].set(nxt.reward),
-      }
-      o = state.origin
-      buffer_state = self.buffer.add_trajectories(
-        buffer_state,
-        {
-          "states": traj["states"],
-          "rewards": traj["rewards"],
-          "length": steps,
-          "valid": done,
-          "class_id": o.class_id,
-          "traj_id": o.traj_id,
-          "t0": o.t0,
-          "version": o.version,
-        },
-      )
+    state, buffer_state = self.record(state, pre, nxt.reward, done, buffer_state)
+    state, starts = self.restart(state, done, buffer_state, ratio, train_steps)
+    return state.replace(env=merge(done, starts.env, nxt)), transition, buffer_state
 
-    # Who restarts from where: buffer slots take marked rows of the buffered pool; with none marked yet
-    # (the step the buffer becomes ready), an original start.
+  def record(self, state: State, pre, reward, done, buffer_state):
+    """Account one step of the envs [N] in `state`, taken from `pre` (the env states acted in) with
+    `reward` [N] and `done` [N] bool. Returns (state, buffer_state): the episode returns and steps so
+    far (`ep_return`, `steps`: zeroed by `restart` where done) and, with the episodic buffer, the
+    trajectories recorded and every finished one offered to the buffer (its admission rule decides)."""
+    steps = state.steps + 1
+    state = state.replace(steps=steps, ep_return=state.ep_return + reward)
+    if self.cfg.buffer != "episodic":
+      return state, buffer_state
+    traj = state.traj
+    idx = jnp.arange(self.num_envs)
+    pos = jnp.minimum(state.steps - 1, self.T - 1)
+    traj = {
+      "states": jax.tree.map(lambda a, v: a.at[idx, pos].set(v), traj["states"], snapshot.take(self.env, pre)),
+      "rewards": traj["rewards"].at[idx, pos].set(reward),
+    }
+    o = state.origin
+    buffer_state = self.buffer.add_trajectories(
+      buffer_state,
+      {
+        "states": traj["states"],
+        "rewards": traj["rewards"],
+        "length": steps,
+        "valid": done,
+        "class_id": o.class_id,
+        "traj_id": o.traj_id,
+        "t0": o.t0,
+        "version": o.version,
+      },
+    )
+    return state.replace(traj=traj), buffer_state
+
+  def restart(self, state: State, done, buffer_state, ratio, train_steps):
+    """Which start each done env takes (`done` [N] bool), after `record`. Returns (state, starts).
+
+    Buffer slots (`buffer_slots`) take marked rows of the buffered pool once the buffer is ready; with
+    none marked yet (the step the buffer becomes ready), and in every other slot, an original start.
+    The returned state has the done envs' episode bookkeeping (t, steps, horizon, from_buffer, origin,
+    return) set to their starts' and both pools refreshed; `state.env` is left as it was: put
+    `starts.env` in place with `merge` (or, in a wrapper that keeps more than the env's own state, by
+    the same `jnp.where(done, ...)` over the fields it restarts).
+    """
+    k_slots, k_refill, k_next = jax.random.split(state.key, 3)
     ready = self.buffer_ready(buffer_state, train_steps)
     want_buf = done & self.buffer_slots(k_slots, ratio) & ready
     (b_env, b_t, b_h, b_origin, b_real), buffered = self._take(state.buffered, want_buf, buffered_only=True)
     take_buf = want_buf & b_real
     take_orig = done & ~take_buf
     (o_env, o_t, o_h, o_origin, _), originals = self._take(state.originals, take_orig)
+    starts = Starts(
+      env=merge(take_buf, b_env, o_env),
+      t=jnp.where(take_buf, b_t, o_t),
+      horizon=jnp.where(take_buf, b_h, o_h),
+      from_buffer=take_buf,
+    )
 
-    def pick(cur, orig, buf):
-      return jax.tree.map(
-        lambda c, o, b: jnp.where(_bcast(take_orig, c), o, jnp.where(_bcast(take_buf, c), b, c)), cur, orig, buf
-      )
-
-    env = pick(nxt, o_env, b_env)
     new = state.replace(
-      env=env,
-      t=pick(state.t + 1, o_t, b_t),
-      steps=jnp.where(done, 0, steps),
-      horizon=pick(state.horizon, o_h, b_h),
+      t=jnp.where(done, starts.t, state.t + 1),
+      steps=jnp.where(done, 0, state.steps),
+      horizon=jnp.where(done, starts.horizon, state.horizon),
       from_buffer=jnp.where(done, take_buf, state.from_buffer),
-      origin=pick(state.origin, o_origin, b_origin),
-      ep_return=jnp.where(done, 0.0, ep_return),
-      traj=traj,
+      origin=merge(take_orig, o_origin, merge(take_buf, b_origin, state.origin)),
+      ep_return=jnp.where(done, 0.0, state.ep_return),
       originals=originals,
       buffered=buffered,
       key=k_next,
     )
     originals, buffered = self._refill(k_refill, new, buffer_state, train_steps)
-    return new.replace(originals=originals, buffered=buffered), transition, buffer_state
+    return new.replace(originals=originals, buffered=buffered), starts
+
+
+def merge(mask, new, cur):
+  """`new` where `mask` [N] (or a scalar) is true, else `cur`: pytrees of the same structure [N, ...]."""
+  return jax.tree.map(lambda n, c: jnp.where(_bcast(mask, c), n, c), new, cur)
 
 
 # ------------------------------------------------------------------------------------------------
 # What agents call: the restarter and its start buffer from the `starts:` section, and the buffer's feed.
 
 
-def make(cfg: Config, env, num_envs: int):
+def make(cfg: Config, env, num_envs: int, episode_length: Optional[int] = None):
   """(restarter, buffer): the `Restarter` of `env` with `num_envs` envs and the start-buffer namespace
-  `cfg.buffer` names (`buffers.flat` / `buffers.episodic`; None without a start buffer)."""
+  `cfg.buffer` names (`buffers.flat` / `buffers.episodic`; None without a start buffer). The time limit
+  T is `episode_length`, default `env.episode_length`."""
+  T = int(env.episode_length if episode_length is None else episode_length)
   buffer = None
   if cfg.buffer == "flat":
     buffer = buffers.flat(cfg.capacity, prioritized=cfg.prioritized, alpha=cfg.alpha, eps=cfg.eps)
   elif cfg.buffer == "episodic":
-    buffer = buffers.episodic(
-      cfg.num_main, cfg.num_sub, int(env.episode_length), eps=cfg.episodic_eps, admission=cfg.admission
-    )
-  return Restarter(env, cfg, num_envs, buffer), buffer
+    buffer = buffers.episodic(cfg.num_main, cfg.num_sub, T, eps=cfg.episodic_eps, admission=cfg.admission)
+  return Restarter(env, cfg, num_envs, buffer, episode_length=T), buffer
 
 
 def init_buffer(restarter, buffer):

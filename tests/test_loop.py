@@ -7,7 +7,9 @@ give these exact values (float32, XLA:CPU of jaxlib 0.10.2), one set per XLA bac
 evaluation return and training steps; the digest covers every metric and every leaf of the final
 training state (dtypes and shapes included). A change here is a change of behaviour; on another
 CPU or jaxlib, XLA may round differently. To see the values to pin, run this file twice with
-`PIN_PRINT=1 pytest -s`: once as it is (level 0) and once with `MJX_STARTS_TEST_XLA_OPT=default`.
+`PIN_PRINT=1 pytest -s -m ''`: once as it is (level 0) and once with `MJX_STARTS_TEST_XLA_OPT=default`.
+`make test` runs the PPO parity pin; the flat-buffer PPO and DDPG pins are `slow` (CI runs them at the
+default level; `pytest -m slow tests/test_loop.py` at level 0).
 Another explicit `--xla_backend_optimization_level` in XLA_FLAGS skips the pins (none taken there).
 """
 
@@ -82,7 +84,7 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
 @pytest.mark.parametrize(
   "agent, overrides, expect",
   [
-    (
+    pytest.param(
       ppo,
       PPO_FLAT,
       {
@@ -99,6 +101,7 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
           "state": "e8b0c142c280ad3009ba24577a41d72af5d03f39d8c40c369d6cbaf4c0ebafd3",
         },
       },
+      marks=pytest.mark.slow,  # 30-70 s: CI runs it at XLA's default level; `pytest -m slow` at level 0
     ),
     (
       ppo,
@@ -118,7 +121,7 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
         },
       },
     ),
-    (
+    pytest.param(
       ddpg,
       DDPG_PARAM_NOISE,
       {
@@ -131,10 +134,14 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
         "0": {
           "eval_return": [-27.156951904296875, -42.628623962402344],
           "steps": [400, 800],
-          "metrics": "6eebd97d59c3fee98a3076ccafde63d76d6b8f3c011dac0fccdc962985a018e9",
-          "state": "ec142805dd77541f6007a9b7852d96fc5471e07b3af13a5919753ef6f7cc70ea",
+          # Re-pinned when `Restarter.step` was split into record/restart (2026-12-18): XLA's level 0 then
+          # rounds DDPG's updates differently in the last bits (up to 1.5e-8 in the actor's Adam moments);
+          # the env and restart values are unchanged, and the level-`default` pin above still holds.
+          "metrics": "67ebef7dbf7ab5c4553594345557f4f8e702fff935b5b32b3b7498a93503af17",
+          "state": "ec2a4783b825719f7191caa738438e812266b20228e14be2fcde40955ffa6b8f",
         },
       },
+      marks=pytest.mark.slow,
     ),
   ],
   ids=["ppo_flat", "ppo_parity", "ddpg_episodic"],

@@ -9,6 +9,7 @@ from envs.fetch_reach import FetchReach
 from mjx_starts import snapshot
 
 N = 64
+K = 20  # every random rollout has this length, so the rollout compiles once per file (longer ones chain it)
 
 
 @pytest.fixture(scope="module")
@@ -32,16 +33,25 @@ def fns(env):
   return reset, step, rollout
 
 
-def _actions(key, k, n=N):
+def _actions(key, k=K, n=N):
   return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
 
 
+def _chained(rollout, state, key, steps):
+  """`rollout` of `steps` (a multiple of K) random actions as K-step calls: (final state, outputs [steps, ...])."""
+  outs = []
+  for k in jax.random.split(key, steps // K):
+    state, out = rollout(state, _actions(k))
+    outs.append(out)
+  return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
+
+
 def test_sizes_and_dtypes(env, fns):
-  reset, step, _ = fns
+  reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(0), N))
   assert s.obs.shape == (N, env.observation_size) == (N, 13)
   assert env.action_size == 4 and env.episode_length == 50 and env.backend == "mjx"
-  s = step(s, _actions(jax.random.PRNGKey(1), 1)[0])
+  s, _ = rollout(s, _actions(jax.random.PRNGKey(1)))
   for x in (s.obs, s.reward, s.done, *s.metrics.values()):
     assert x.dtype == jnp.float32
   assert s.reward.shape == s.done.shape == (N,)
@@ -93,7 +103,7 @@ def test_reward_is_distance_rule_and_never_done(env, fns):
 def test_no_termination_or_truncation_over_long_random_rollout(env, fns):
   reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(5), N))
-  _, (qpos, _, obs, reward, done, _) = rollout(s, _actions(jax.random.PRNGKey(6), 2 * env.episode_length))
+  _, (qpos, _, obs, reward, done, _) = _chained(rollout, s, jax.random.PRNGKey(6), 2 * env.episode_length)
   assert np.all(np.asarray(done) == 0.0)  # the env never truncates: the restarts wrapper does
   assert np.all(np.isfinite(np.asarray(obs)))
   assert np.all(np.abs(np.asarray(qpos[..., :3])) <= 0.25 + 0.02)  # workspace clip holds
@@ -102,13 +112,12 @@ def test_no_termination_or_truncation_over_long_random_rollout(env, fns):
 def test_snapshot_restore_bit_exact(env, fns):
   reset, _, rollout = fns
   s0 = reset(jax.random.split(jax.random.PRNGKey(7), N))
-  warm = _actions(jax.random.PRNGKey(8), 7)
+  warm = _actions(jax.random.PRNGKey(8))
   s, _ = rollout(s0, warm)
   snap = snapshot.take(env, s)
   template = reset(jax.random.split(jax.random.PRNGKey(9), N))
   restored = jax.jit(lambda t, sn: snapshot.restore(env, t, sn, batch_dims=1))(template, snap)
-  k = 12
-  acts = _actions(jax.random.PRNGKey(10), k)
+  acts = _actions(jax.random.PRNGKey(10))
   _, ref = rollout(s, acts)
   _, got = rollout(restored, acts)
   for a, b in zip(ref, got):

@@ -11,6 +11,7 @@ from envs.fetch_reach_joints import FetchReachJoints
 from mjx_starts import snapshot
 
 N = 64
+K = 20  # every random rollout has this length, so the rollout compiles once per file (longer ones chain it)
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +35,17 @@ def fns(env):
   return reset, rollout
 
 
-def _actions(key, k, n=N):
+def _actions(key, k=K, n=N):
   return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
+
+
+def _chained(rollout, state, key, steps):
+  """`rollout` of `steps` (a multiple of K) random actions as K-step calls: (final state, outputs [steps, ...])."""
+  outs = []
+  for k in jax.random.split(key, steps // K):
+    state, out = rollout(state, _actions(k))
+    outs.append(out)
+  return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
 
 
 def _goal_joints(env, keys):
@@ -56,7 +66,7 @@ def test_registered_sizes_and_dtypes(fns):
   reset, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(0), N))
   assert s.obs.shape == (N, 14) and s.info["goal"].shape == (N, 3)
-  s, _ = rollout(s, _actions(jax.random.PRNGKey(1), 1))
+  s, _ = rollout(s, _actions(jax.random.PRNGKey(1)))
   for x in (s.obs, s.reward, s.done, *s.metrics.values()):
     assert x.dtype == jnp.float32
   assert s.reward.shape == s.done.shape == (N,)
@@ -76,10 +86,10 @@ def test_start_never_solved(env, fns):
 
 def test_goals_are_gripper_positions_of_joint_configurations_in_range(env, fns):
   reset, _ = fns
-  keys = jax.random.split(jax.random.PRNGKey(11), 256)
+  keys = jax.random.split(jax.random.PRNGKey(11), 8192)  # the batch of test_start_never_solved: one compile
   s = reset(keys)
-  q, grip = _goal_joints(env, keys)
-  np.testing.assert_allclose(np.asarray(s.info["goal"]), grip, atol=2e-6)
+  q, grip = _goal_joints(env, keys[:256])
+  np.testing.assert_allclose(np.asarray(s.info["goal"][:256]), grip, atol=2e-6)
   lo, hi = env.mj_model.jnt_range[:, 0], env.mj_model.jnt_range[:, 1]
   assert np.all((q >= lo - 1e-6) & (q <= hi + 1e-6))
   assert np.all(np.abs(q - np.asarray(env.q_start)) <= env.goal_range + 1e-6)
@@ -125,7 +135,7 @@ def test_goal_fallback_is_not_solved():
 def test_no_termination_over_long_random_rollout(env, fns):
   reset, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(5), N))
-  _, (qpos, _, obs, reward, done, _, _) = rollout(s, _actions(jax.random.PRNGKey(6), 2 * env.episode_length))
+  _, (qpos, _, obs, reward, done, _, _) = _chained(rollout, s, jax.random.PRNGKey(6), 2 * env.episode_length)
   assert np.all(np.asarray(done) == 0.0)  # the env never truncates: the restarts wrapper does
   assert np.all(np.isfinite(np.asarray(obs)))
   lo, hi = env.mj_model.jnt_range[:, 0], env.mj_model.jnt_range[:, 1]
@@ -137,11 +147,11 @@ def test_no_termination_over_long_random_rollout(env, fns):
 def test_snapshot_restore_bit_exact(env, fns):
   reset, rollout = fns
   s0 = reset(jax.random.split(jax.random.PRNGKey(7), N))
-  s, _ = rollout(s0, _actions(jax.random.PRNGKey(8), 7))
+  s, _ = rollout(s0, _actions(jax.random.PRNGKey(8)))
   snap = snapshot.take(env, s)
   template = reset(jax.random.split(jax.random.PRNGKey(9), N))
   restored = jax.jit(lambda t, sn: snapshot.restore(env, t, sn, batch_dims=1))(template, snap)
-  acts = _actions(jax.random.PRNGKey(10), 12)
+  acts = _actions(jax.random.PRNGKey(10))
   _, ref = rollout(s, acts)
   _, got = rollout(restored, acts)
   for a, b in zip(ref, got):

@@ -64,6 +64,7 @@ def members(path):
 
 
 # --- fast -------------------------------------------------------------------------------------------------
+@pytest.mark.slow  # a subprocess that imports the whole stack (~15 s): CI runs it (make test-all)
 def test_every_part_writes_its_summary_even_without_time(tmp_path):
   """With no time left every measurement is skipped, yet each part writes <part>.json (and its tarball) and
   the call returns at most 8 files: here 4 summaries, call.json and one bundle of the 4 tarballs."""
@@ -95,6 +96,7 @@ def test_unknown_part_fails_fast(tmp_path):
   assert p.returncode == 2 and "unknown part 'nonsense'" in p.stderr and "learn-ours" in p.stderr
 
 
+@pytest.mark.slow  # a subprocess that imports the whole stack (~15 s): CI runs it (make test-all)
 def test_orbax_stand_in_restores_training_states_and_lets_brax_import(tmp_path):
   """Under the stand-in (first on PYTHONPATH, as run.sh puts it) `mjx_starts.checkpoint` round-trips a state
   bit for bit, keeps `keep` checkpoints, and Brax's PPO imports (it imports orbax.checkpoint at module level)."""

@@ -201,6 +201,7 @@ def test_masked_td_lambda_advantages_match_brax_compute_gae():
   np.testing.assert_allclose(target, vs, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow  # ~30-60 s (a PPO chunk compiles): CI runs it (make test-all), make test does not
 def test_brax_parity_options_train_one_chunk():
   """The fast preset's path (tanh-normal, GAE segments recomputed per minibatch across truncations, stats
   before the update; with the value loss clipped) runs a chunk with finite metrics; point_mass's 50-step

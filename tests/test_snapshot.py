@@ -2,6 +2,7 @@
 
 import jax
 import numpy as np
+import pytest
 
 import envs
 from mjx_starts import snapshot
@@ -59,6 +60,7 @@ def test_point_mass_restore_is_bit_exact_and_needs_the_episode_state():
   assert _differs(original, no_info)
 
 
+@pytest.mark.slow  # ~35-70 s of compiling Brax's halfcheetah: CI runs it (make test-all), make test does not
 def test_brax_halfcheetah_restore_is_bit_exact_and_needs_warmstart_and_link_state():
   original, (full, no_warm, no_x) = _replays(envs.make("halfcheetah"), [(), ("qacc_warmstart",), ("x", "xd")])
   _assert_same(original, full)

@@ -159,6 +159,7 @@ def test_snapshot_restore_bit_exact(env, fns):
   assert held.min() == 0.0 and held.max() == 1.0
 
 
+@pytest.mark.slow  # ~30-60 s (a second Thrower compiles): CI runs it (make test-all), make test does not
 def test_thrower_hard_moves_the_goal_away_and_charges_gyms_torque_cost(env, fns):
   easy, hard = env, envs.make("thrower_hard")  # `env` is the registered "thrower": Thrower() with its defaults
   assert hard.episode_length == envs.make("thrower").episode_length == 100

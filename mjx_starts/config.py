@@ -154,9 +154,43 @@ class DDPG:
   time_limit: str = field(
     "bootstrap", choices=("bootstrap", "terminal"), doc="at a truncation: bootstrap from s', or cut as terminal"
   )
+  clip_target: str = field(
+    "none",
+    choices=("none", "reward_range"),
+    doc="reward_range: clip the critic's target to the values rewards in ddpg.reward_range allow, "
+    "[min(low, 0), max(high, 0)] / (1 - gamma) (Baselines' HER clip_return; FetchReach: [-100, 0])",
+  )
+  reward_range: Optional[tuple] = field(
+    None, doc="[low, high] of the env's per-step reward (FetchReach: [-1, 0]); needed by clip_target: reward_range"
+  )
+  twin_critics: bool = field(False, doc="two critics, the target from the smaller target critic (TD3)")
+  target_noise: float = field(0.0, low=0.0, doc="std of the noise on the target's action (TD3's smoothing: 0.2)")
+  target_noise_clip: float = field(0.5, low=0.0, doc="the target's action noise clipped to +-this (TD3: 0.5)")
+  policy_delay: int = field(
+    1, low=1, doc="the actor and the targets step with every policy_delay-th gradient step (TD3: 2)"
+  )
 
   def __post_init__(self):
     schema.check(self, "ddpg")
+    if self.updates_per_step % self.policy_delay:
+      raise ConfigError(
+        f"ddpg.policy_delay: got {self.policy_delay}; allowed: a divisor of ddpg.updates_per_step "
+        f"({self.updates_per_step})"
+      )
+    r = self.reward_range
+    if r is not None and not (
+      len(r) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r) and r[0] <= r[1]
+    ):
+      raise ConfigError(f"ddpg.reward_range: got {list(r)!r}; allowed: [low, high], two numbers with low <= high")
+    if self.clip_target == "reward_range" and r is None:
+      raise ConfigError(
+        "ddpg.reward_range: got null with ddpg.clip_target reward_range; allowed: [low, high] of the env's "
+        "per-step reward (FetchReach: [-1, 0])"
+      )
+    if self.clip_target == "reward_range" and self.gamma >= 1.0:
+      raise ConfigError(
+        "ddpg.gamma: got 1.0 with ddpg.clip_target reward_range; allowed: < 1 (the bounds are r / (1 - gamma))"
+      )
 
 
 @dataclasses.dataclass(frozen=True)

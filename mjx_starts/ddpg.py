@@ -74,8 +74,11 @@ class DDPG(NamedTuple):
   chunk: Any
   train: Any
   iterate: Any  # iterate(state) -> (state, metrics): `iters_per_chunk` iterations, no evaluation
+  learn: Any  # learn(state, key) -> (state, info): one iteration's `updates_per_step` gradient steps
+  update: Any  # update(state, key, actor_step=True) -> (learner fields, info): one gradient step
   act: Any  # act(params, obs_stats, obs) -> greedy action
-  td_target: Any  # td_target(target, reward, terminated, next_obs_normalised) -> y
+  td_target: Any  # td_target(target, reward, terminated, next_obs_normalised, key=None) -> y
+  q_values: Any  # q_values(critic_params, obs_normalised, action) -> [num_critics, B]
   polyak: Any  # polyak(target, online) -> target
   perturb: Any  # perturb(actor_params, key, scale) -> actor_params
   action_distance: Any  # action_distance(actor_params, key, scale, obs_normalised) -> d
@@ -85,6 +88,9 @@ class DDPG(NamedTuple):
   iters_per_chunk: int
   num_chunks: int
 
+
+# DDPG without what TD3 and HER added: one critic, no target smoothing, no delay, no target clipping.
+TD3_OFF = ("ddpg.twin_critics=false", "ddpg.target_noise=0", "ddpg.policy_delay=1", "ddpg.clip_target=none")
 
 # The DDPG before the SB3-style defaults (adaptive parameter noise on a layer-normed, orthogonally
 # initialised actor, no warm-up, no action penalty), as config overrides: `config.load(path, overrides +
@@ -96,32 +102,28 @@ PARAM_NOISE_OVERRIDES = (
   "ddpg.kernel_init=orthogonal",
   "ddpg.action_l2=0",
   "ddpg.obs_clip=10",
-)
-
-
-def _is_layer_norm(path) -> bool:
-  return any("LayerNorm" in str(getattr(k, "key", k)) for k in path)
+) + TD3_OFF
 
 
 def make(cfg: Config, env) -> DDPG:
+  """The DDPG of `cfg.ddpg` on `env`, with `cfg.starts`' start buffer; read top-down: the networks, the
+  target and losses, parameter noise, the gradient steps, exploration, one iteration, the loop."""
   d = cfg.ddpg
-  n_envs = d.num_envs
-  restarter, buffer = restarts.make(cfg.starts, env, n_envs)
-  actor = Actor(d.hidden, env.action_size, d.layer_norm != "none", d.out_init, d.kernel_init)
-  critic = Critic(d.hidden, d.layer_norm == "both", d.out_init, d.kernel_init, d.critic_action_layer)
-  actor_optim, critic_optim = optax.adam(d.actor_lr), optax.adam(d.critic_lr)
-  replay = buffers.flat(d.replay_capacity)
-  steps_per_iter = n_envs * d.steps_per_update
+  restarter, buffer = restarts.make(cfg.starts, env, d.num_envs)
+  nets = _networks(d, env)
   obs_norm = normalize.make(d.normalize_obs, d.obs_clip, d.obs_std_floor)
-  param_noise = d.exploration == "param"
-  norm = obs_norm.apply
+  replay = buffers.flat(d.replay_capacity)
+  rules = _rules(d, nets)
+  noise = _param_noise(d, nets.actor)
+  update, learn = _learner(d, nets, rules, noise, replay, obs_norm.apply)
+  explorer = _explorer(d, nets, noise, obs_norm.apply, env.action_size)
+  iteration = _iteration(cfg, restarter, buffer, nets, rules, replay, obs_norm, explorer, learn)
 
   def act(params, stats, obs):
-    return actor.apply(params["actor"], norm(stats, obs))
+    return nets.actor.apply(params["actor"], obs_norm.apply(stats, obs))
 
   def init_agent(k_actor, k_critic) -> dict:
-    obs = jnp.zeros((1, env.observation_size))
-    params = {"actor": actor.init(k_actor, obs), "critic": critic.init(k_critic, obs, jnp.zeros((1, env.action_size)))}
+    params = nets.init(k_actor, k_critic)
     example = {
       "obs": jnp.zeros(env.observation_size),
       "action": jnp.zeros(env.action_size),
@@ -132,42 +134,153 @@ def make(cfg: Config, env) -> DDPG:
     return {
       "params": params,
       "target": params,
-      "actor_opt": actor_optim.init(params["actor"]),
-      "critic_opt": critic_optim.init(params["critic"]),
+      "actor_opt": rules.actor_optim.init(params["actor"]),
+      "critic_opt": rules.critic_optim.init(params["critic"]),
       "noise_scale": jnp.asarray(d.param_noise_std, jnp.float32),
       "noise_distance": jnp.zeros(()),
       "replay": replay.init(example),
       "updates": jnp.zeros((), jnp.int32),
     }
 
-  # --- the target, the losses, the update ---------------------------------------------------------
-  def td_target(target, reward, terminated, next_obs):
-    """y = r + gamma (1 - terminated) Q'(s', mu'(s')); `next_obs` normalised, the true final one."""
-    q_next = critic.apply(target["critic"], next_obs, actor.apply(target["actor"], next_obs))
-    return reward + d.gamma * (1.0 - terminated) * q_next
+  def chunk_metrics(ts: TrainState) -> dict:
+    """At a chunk's end: the current noise scale and distance (not their chunk means), counters."""
+    return {
+      "noise_scale": ts.noise_scale,
+      "noise_distance": ts.noise_distance,
+      "updates": ts.updates,
+      "replay_fill": replay.size(ts.replay).astype(jnp.float32),
+    }
+
+  run = loop.make(
+    cfg,
+    env,
+    restarter,
+    buffer,
+    d.num_envs * d.steps_per_update,
+    TrainState,
+    init_agent,
+    iteration,
+    act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs),
+    chunk_metrics=chunk_metrics,
+  )
+  return DDPG(
+    init=run.init,
+    chunk=run.chunk,
+    train=run.train,
+    iterate=run.iterate,
+    learn=learn,
+    update=update,
+    act=act,
+    td_target=rules.td_target,
+    q_values=nets.q_all,
+    polyak=rules.polyak,
+    perturb=noise.perturb,
+    action_distance=noise.action_distance,
+    adapt_scale=noise.adapt_scale,
+    replay=replay,
+    steps_per_iter=d.num_envs * d.steps_per_update,
+    iters_per_chunk=run.iters_per_chunk,
+    num_chunks=run.num_chunks,
+  )
+
+
+# --- the networks -----------------------------------------------------------------------------------
+class _Nets(NamedTuple):
+  actor: Actor
+  critic: Critic
+  init: Any  # init(k_actor, k_critic) -> {'actor': ..., 'critic': ...}
+  q: Any  # q(critic_params, obs, action) -> [B]: the (first) critic, which the actor follows
+  q_all: Any  # q_all(critic_params, obs, action) -> [num_critics, B]
+  q_target: Any  # q_target(critic_params, obs, action) -> [B]: the value a target bootstraps from
+
+
+def _networks(d, env) -> _Nets:
+  """The actor and one critic, or two (`twin_critics`, TD3): their parameters stacked on a leading axis
+  [2, ...], one Adam over both; a target bootstraps from the smaller of the two."""
+  actor = Actor(d.hidden, env.action_size, d.layer_norm != "none", d.out_init, d.kernel_init)
+  critic = Critic(d.hidden, d.layer_norm == "both", d.out_init, d.kernel_init, d.critic_action_layer)
+  obs, action = jnp.zeros((1, env.observation_size)), jnp.zeros((1, env.action_size))
+
+  if not d.twin_critics:
+    return _Nets(
+      actor=actor,
+      critic=critic,
+      init=lambda ka, kc: {"actor": actor.init(ka, obs), "critic": critic.init(kc, obs, action)},
+      q=critic.apply,
+      q_all=lambda p, o, a: critic.apply(p, o, a)[None],
+      q_target=critic.apply,
+    )
+  both = jax.vmap(critic.apply, in_axes=(0, None, None))
+  return _Nets(
+    actor=actor,
+    critic=critic,
+    init=lambda ka, kc: {
+      "actor": actor.init(ka, obs),
+      "critic": jax.vmap(lambda k: critic.init(k, obs, action))(jax.random.split(kc)),
+    },
+    q=lambda p, o, a: critic.apply(jax.tree.map(lambda x: x[0], p), o, a),
+    q_all=both,
+    q_target=lambda p, o, a: jnp.min(both(p, o, a), axis=0),
+  )
+
+
+# --- the target, the losses, Polyak averaging -----------------------------------------------------
+class _Rules(NamedTuple):
+  td_target: Any
+  critic_loss: Any
+  actor_loss: Any
+  polyak: Any
+  actor_optim: Any
+  critic_optim: Any
+
+
+def target_bounds(d) -> tuple[float, float]:
+  """The values a discounted return can take when every reward lies in `d.reward_range` [low, high]:
+  [min(low, 0), max(high, 0)] / (1 - gamma) (an episode may end at any step, so 0 is always reachable)."""
+  low, high = d.reward_range
+  horizon = 1.0 / (1.0 - d.gamma) if d.gamma < 1 else float("inf")
+  return min(low, 0.0) * horizon, max(high, 0.0) * horizon
+
+
+def _rules(d, nets: _Nets) -> _Rules:
+  actor, critic = nets.actor, nets.critic
+  bounds = target_bounds(d) if d.clip_target == "reward_range" else None
+
+  def td_target(target, reward, terminated, next_obs, key=None):
+    """``y = r + gamma (1 - terminated) Q'(s', a')`` with ``a' = mu'(s')``; `next_obs` normalised, the true
+    final one. Given `key` and `target_noise` > 0, ``a' = clip(mu'(s') + clip(eps, +-target_noise_clip),
+    -1, 1)``, ``eps ~ N(0, target_noise^2)`` (TD3's target policy smoothing). With twin critics Q' is the
+    smaller target critic; with ``clip_target: reward_range``, y is clipped to `target_bounds`."""
+    a_next = actor.apply(target["actor"], next_obs)
+    if key is not None and d.target_noise > 0:
+      eps = d.target_noise * jax.random.normal(key, a_next.shape, a_next.dtype)
+      a_next = jnp.clip(a_next + jnp.clip(eps, -d.target_noise_clip, d.target_noise_clip), -1.0, 1.0)
+    y = reward + d.gamma * (1.0 - terminated) * nets.q_target(target["critic"], next_obs, a_next)
+    return y if bounds is None else jnp.clip(y, *bounds)
 
   def critic_l2(critic_params):
     """0.5 * sum of squares of the critic's hidden kernels (not the output layer, not biases), as
     Baselines' `critic_l2_reg`."""
-    out_layer = f"Dense_{len(d.hidden) - d.critic_action_layer}"
-    total = 0.0
-    for path, w in jax.tree_util.tree_flatten_with_path(critic_params)[0]:
-      names = [str(getattr(k, "key", k)) for k in path]
-      if names[-1] == "kernel" and not ("MLP_0" in names and out_layer in names):
-        total = total + 0.5 * jnp.sum(jnp.square(w))
-    return total
+    return sum(0.5 * jnp.sum(jnp.square(w)) for w in critic.hidden_kernels(critic_params))
 
   def critic_loss(critic_params, obs, action, y):
-    q = critic.apply(critic_params, obs, action)
-    loss = jnp.mean(jnp.square(q - y))
+    """Mean squared TD error (summed over the critics, as TD3) + the L2 penalty; aux: Q of the first."""
+    if d.twin_critics:
+      qs = nets.q_all(critic_params, obs, action)
+      loss, q = jnp.sum(jnp.mean(jnp.square(qs - y), axis=-1)), qs[0]
+    else:
+      q = critic.apply(critic_params, obs, action)
+      loss = jnp.mean(jnp.square(q - y))
     if d.critic_l2 > 0:
       loss = loss + d.critic_l2 * critic_l2(critic_params)
     return loss, q
 
   def actor_loss(actor_params, critic_params, obs):
+    """``-mean Q(s, mu(s))`` of the (first) critic, + Baselines' HER action penalty ``action_l2 * mean(mu^2)``
+    (keeps the actor off tanh's saturated ends)."""
     mu = actor.apply(actor_params, obs)
-    loss = -jnp.mean(critic.apply(critic_params, obs, mu))
-    if d.action_l2 > 0:  # Baselines' HER DDPG: keeps the actor off tanh's saturated ends
+    loss = -jnp.mean(nets.q(critic_params, obs, mu))
+    if d.action_l2 > 0:
       loss = loss + d.action_l2 * jnp.mean(jnp.square(mu))
     return loss, mu
 
@@ -175,7 +288,21 @@ def make(cfg: Config, env) -> DDPG:
     """target <- polyak * target + (1 - polyak) * online."""
     return jax.tree.map(lambda t, o: d.polyak * t + (1.0 - d.polyak) * o, target, online)
 
-  # --- adaptive parameter noise (Plappert et al. 2018) -------------------------------------------
+  return _Rules(td_target, critic_loss, actor_loss, polyak, optax.adam(d.actor_lr), optax.adam(d.critic_lr))
+
+
+# --- adaptive parameter noise (Plappert et al. 2018) -------------------------------------------------
+class _ParamNoise(NamedTuple):
+  perturb: Any  # perturb(actor_params, key, scale) -> actor_params
+  action_distance: Any  # action_distance(actor_params, key, scale, obs_normalised) -> d
+  adapt_scale: Any  # adapt_scale(scale, d) -> scale
+
+
+def _is_layer_norm(path) -> bool:
+  return any("LayerNorm" in str(getattr(k, "key", k)) for k in path)
+
+
+def _param_noise(d, actor: Actor) -> _ParamNoise:
   def perturb(actor_params, key, scale):
     """The actor's weights plus N(0, scale^2) noise; layer-norm parameters are not perturbed."""
     flat, unravel = jax.flatten_util.ravel_pytree(actor_params)
@@ -194,77 +321,118 @@ def make(cfg: Config, env) -> DDPG:
   def adapt_scale(scale, distance):
     return jnp.where(distance > d.desired_action_std, scale / d.adaption_coef, scale * d.adaption_coef)
 
-  # --- one gradient step --------------------------------------------------------------------------
-  LEARNER = ("params", "target", "actor_opt", "critic_opt", "noise_scale", "noise_distance", "updates")
+  return _ParamNoise(perturb, action_distance, adapt_scale)
 
-  def update(ts: TrainState, key, i=None):
+
+# --- the gradient steps -------------------------------------------------------------------------------
+LEARNER = ("params", "target", "actor_opt", "critic_opt", "noise_scale", "noise_distance", "updates")
+ACTOR_METRICS = ("actor_loss", "action_abs_mean", "action_saturated")
+
+
+def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
+  """``(update, learn)``: one gradient step, and ``learn(ts, key) -> (ts, info)``, `updates_per_step` gradient
+  steps of the critic(s), the actor and the targets stepping with every `policy_delay`-th (TD3's delayed
+  updates; 1: with every one)."""
+  param_noise = d.exploration == "param"
+
+  def update(ts: TrainState, key, i=None, actor_step: bool = True):
     """One gradient step from a replay batch (a no-op before warmup); returns (learner fields, info).
 
-    `i` (optional, unbatched): the step's index in `learn`'s scan. Given, the action distance (a fresh
-    9,860-weight perturbation and two actor passes) is computed only at steps with ``i % adapt_every == 0``,
-    under a `lax.cond` that stays a real branch under the seed vmap; elsewhere it is unused anyway."""
+    The critic's step always; with `actor_step`, also the actor's (its gradient taken against the critic
+    before this step's own critic update, both from one batch) and the targets' Polyak step. `i`
+    (optional, unbatched): the step's index in `learn`'s scan. Given, the action distance (a fresh
+    perturbation and two actor passes) is computed only at steps with ``i % adapt_every == 0``, under a
+    `lax.cond` that stays a real branch under the seed vmap; elsewhere it is unused anyway."""
     k_batch, k_noise = jax.random.split(key)
+    k_smooth = None
+    if d.target_noise > 0:
+      k_batch, k_smooth = jax.random.split(k_batch)
     batch, _, _ = replay.sample(ts.replay, k_batch, d.batch_size)
     obs, next_obs = norm(ts.obs_stats, batch["obs"]), norm(ts.obs_stats, batch["next_obs"])
-    y = jax.lax.stop_gradient(td_target(ts.target, batch["reward"], batch["terminated"], next_obs))
-    (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(ts.params["critic"], obs, batch["action"], y)
-    (a_loss, mu), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(ts.params["actor"], ts.params["critic"], obs)
-    c_upd, critic_opt = critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
-    a_upd, actor_opt = actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
-    params = {
-      "actor": optax.apply_updates(ts.params["actor"], a_upd),
-      "critic": optax.apply_updates(ts.params["critic"], c_upd),
-    }
+    y = jax.lax.stop_gradient(rules.td_target(ts.target, batch["reward"], batch["terminated"], next_obs, k_smooth))
+    (c_loss, q), c_grads = jax.value_and_grad(rules.critic_loss, has_aux=True)(
+      ts.params["critic"], obs, batch["action"], y
+    )
+    c_upd, critic_opt = rules.critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
+    info = {"critic_loss": c_loss, "q_mean": q.mean()}
+    new = dict(critic_opt=critic_opt, updates=ts.updates + 1)
+    if actor_step:
+      (a_loss, mu), a_grads = jax.value_and_grad(rules.actor_loss, has_aux=True)(
+        ts.params["actor"], ts.params["critic"], obs
+      )
+      a_upd, actor_opt = rules.actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
+      params = {
+        "actor": optax.apply_updates(ts.params["actor"], a_upd),
+        "critic": optax.apply_updates(ts.params["critic"], c_upd),
+      }
+      new.update(params=params, target=rules.polyak(ts.target, params), actor_opt=actor_opt)
+      # How saturated the actor is on the replay batch: mean |mu(s)| and the share of |mu| > 0.99.
+      info.update(actor_loss=a_loss, action_abs_mean=jnp.abs(mu).mean(), action_saturated=(jnp.abs(mu) > 0.99).mean())
+    else:
+      new.update(params={**ts.params, "critic": optax.apply_updates(ts.params["critic"], c_upd)})
+    if d.clip_target != "none":
+      info["target_mean"] = y.mean()
 
     adapt = (ts.updates % d.adapt_every == 0) & param_noise
-    measure = lambda: action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
+    measure = lambda: noise.action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
     if not param_noise:  # Gaussian action noise: no perturbation to measure
       dist = ts.noise_distance
     elif i is None:
       dist = measure()
     else:
       dist = jax.lax.cond(i % d.adapt_every == 0, measure, lambda: ts.noise_distance)
-    new = dict(
-      params=params,
-      target=polyak(ts.target, params),
-      actor_opt=actor_opt,
-      critic_opt=critic_opt,
-      noise_scale=jnp.where(adapt, adapt_scale(ts.noise_scale, dist), ts.noise_scale),
+    new.update(
+      noise_scale=jnp.where(adapt, noise.adapt_scale(ts.noise_scale, dist), ts.noise_scale),
       noise_distance=jnp.where(adapt, dist, ts.noise_distance),
-      updates=ts.updates + 1,
     )
     active = (ts.steps >= d.warmup_steps) & (replay.size(ts.replay) >= d.batch_size)
     old = {k: getattr(ts, k) for k in LEARNER}
-    new = jax.tree.map(lambda n, o: jnp.where(active, n, o), new, old)
-    info = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q.mean(), "active": active.astype(jnp.float32)}
-    # How saturated the actor is on the replay batch: mean |mu(s)| and the share of |mu| > 0.99.
-    info.update(action_abs_mean=jnp.abs(mu).mean(), action_saturated=(jnp.abs(mu) > 0.99).mean())
+    new = jax.tree.map(lambda n, o: jnp.where(active, n, o), {**old, **new}, old)
+    info["active"] = active.astype(jnp.float32)
     return new, info
 
   def learn(ts: TrainState, key):
-    """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile.
+    """`updates_per_step` gradient steps in groups of `policy_delay` (the actor steps with the group's
+    last); the replay, statistics and step count stay fixed meanwhile.
 
     All or none of them are active (`active` depends only on fields fixed here), so `updates` is a
-    multiple of `updates_per_step` on entry; when that is a multiple of `adapt_every`, the adaption
-    steps are the scan indices ``i % adapt_every == 0`` and `update` skips the distance elsewhere."""
+    multiple of `updates_per_step` on entry: the actor steps exactly at every `policy_delay`-th update,
+    and when `updates_per_step` is a multiple of `adapt_every`, the noise adaptions are at the scan
+    indices ``i % adapt_every == 0`` (`update` skips the distance elsewhere)."""
+    k, groups = d.policy_delay, d.updates_per_step // d.policy_delay
     aligned = d.updates_per_step % d.adapt_every == 0
 
     def body(learner, x):
-      k, i = x
-      return update(ts.replace(**learner), k, i if aligned else None)
+      keys, idx = x
+      infos = []
+      for j in range(k):
+        learner, info = update(ts.replace(**learner), keys[j], idx[j] if aligned else None, actor_step=j == k - 1)
+        infos.append(info)
+      critic_info = {name: v for name, v in infos[-1].items() if name not in ACTOR_METRICS}
+      if k > 1:  # the critic's metrics averaged over the group, the actor's from its one step
+        critic_info = jax.tree.map(lambda *v: jnp.mean(jnp.stack(v)), *[{n: i[n] for n in critic_info} for i in infos])
+      return learner, {**critic_info, **{n: infos[-1][n] for n in ACTOR_METRICS}}
 
-    xs = (jax.random.split(key, d.updates_per_step), jnp.arange(d.updates_per_step))
-    learner, info = jax.lax.scan(body, {k: getattr(ts, k) for k in LEARNER}, xs)
+    keys = jax.random.split(key, d.updates_per_step)
+    xs = (keys.reshape((groups, k) + keys.shape[1:]), jnp.arange(d.updates_per_step).reshape(groups, k))
+    learner, info = jax.lax.scan(body, {name: getattr(ts, name) for name in LEARNER}, xs)
     return ts.replace(**learner), info
 
-  # --- one iteration: rollout with the exploring actors, replay insert, updates -------------------
+  return update, learn
+
+
+# --- exploration -------------------------------------------------------------------------------------
+def _explorer(d, nets: _Nets, noise: _ParamNoise, norm, action_size: int):
+  """``explorer(ts, key) -> act(obs, key) -> (action, {})``, the policy of one iteration's rollout: per-env
+  perturbed actors (parameter noise, drawn once per iteration) or the actor plus clipped Gaussian action
+  noise; with `warmup_random`, uniform actions while fewer than `warmup_steps` steps have passed."""
+  actor = nets.actor
+
   def explorer(ts: TrainState, key):
-    """``act(obs, key) -> (action, {})`` of this iteration's rollout: per-env perturbed actors
-    (parameter noise, drawn once per iteration) or the actor plus clipped Gaussian action noise; with
-    `warmup_random`, uniform actions while fewer than `warmup_steps` steps have passed."""
     stats = ts.obs_stats
-    if param_noise:
-      noisy = jax.vmap(lambda k: perturb(ts.params["actor"], k, ts.noise_scale))(jax.random.split(key, n_envs))
+    if d.exploration == "param":
+      keys = jax.random.split(key, d.num_envs)
+      noisy = jax.vmap(lambda k: noise.perturb(ts.params["actor"], k, ts.noise_scale))(keys)
       policy = lambda obs, k: jax.vmap(actor.apply)(noisy, norm(stats, obs))
     else:
 
@@ -278,10 +446,18 @@ def make(cfg: Config, env) -> DDPG:
 
     def act(obs, k):
       k_pol, k_uni = jax.random.split(k)
-      uniform = jax.random.uniform(k_uni, (obs.shape[0], env.action_size), obs.dtype, -1.0, 1.0)
+      uniform = jax.random.uniform(k_uni, (obs.shape[0], action_size), obs.dtype, -1.0, 1.0)
       return jnp.where(random, uniform, policy(obs, k_pol)), {}
 
     return act
+
+  return explorer
+
+
+# --- one iteration: rollout with the exploring actors, replay insert, updates --------------------------
+def _iteration(cfg: Config, restarter, buffer, nets: _Nets, rules: _Rules, replay, obs_norm, explorer, learn):
+  d = cfg.ddpg
+  norm = obs_norm.apply
 
   def iteration(ts: TrainState, _):
     key, k_noise, k_roll, k_upd = jax.random.split(ts.key, 4)
@@ -292,7 +468,7 @@ def make(cfg: Config, env) -> DDPG:
     # The bootstrap is cut at terminations, and with `time_limit: terminal` at truncations too.
     cut = tr["terminated"] if d.time_limit == "bootstrap" else jnp.maximum(tr["terminated"], tr["truncated"])
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
-    delta = td_target(ts.target, tr["reward"], cut, next_obs) - critic.apply(ts.params["critic"], obs, tr["action"])
+    delta = rules.td_target(ts.target, tr["reward"], cut, next_obs) - nets.q(ts.params["critic"], obs, tr["action"])
     buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
@@ -308,40 +484,4 @@ def make(cfg: Config, env) -> DDPG:
     metrics.update(refreshed)
     return ts.replace(key=key), metrics
 
-  def chunk_metrics(ts: TrainState) -> dict:
-    """At a chunk's end: the current noise scale and distance (not their chunk means), counters."""
-    return {
-      "noise_scale": ts.noise_scale,
-      "noise_distance": ts.noise_distance,
-      "updates": ts.updates,
-      "replay_fill": replay.size(ts.replay).astype(jnp.float32),
-    }
-
-  run = loop.make(
-    cfg,
-    env,
-    restarter,
-    buffer,
-    steps_per_iter,
-    TrainState,
-    init_agent,
-    iteration,
-    act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs),
-    chunk_metrics=chunk_metrics,
-  )
-  return DDPG(
-    init=run.init,
-    chunk=run.chunk,
-    train=run.train,
-    iterate=run.iterate,
-    act=act,
-    td_target=td_target,
-    polyak=polyak,
-    perturb=perturb,
-    action_distance=action_distance,
-    adapt_scale=adapt_scale,
-    replay=replay,
-    steps_per_iter=steps_per_iter,
-    iters_per_chunk=run.iters_per_chunk,
-    num_chunks=run.num_chunks,
-  )
+  return iteration

@@ -53,6 +53,35 @@ def _orthonormal_columns(a):
   return jax.lax.fori_loop(0, a.shape[1], column, jnp.zeros_like(a))
 
 
+def dense(
+  features: int, x, kernel_init: str, role: str = "hidden", out_scale: float = 1.0, out_uniform: float = 0.0, name=None
+):
+  """`nn.Dense(features, name=name)(x)`, called inside a compact module, initialised as `kernel_init` says
+  for the layer's `role`: the one place that maps an init name to flax initialisers.
+
+  Roles: ``hidden`` (orthogonal: gain sqrt(2)); ``output`` (orthogonal: gain `out_scale`; `out_uniform` > 0
+  replaces the kernel init by U(-out_uniform, out_uniform)); ``input``, the critic's observation layer: as
+  ``hidden``, except that under ``orthogonal`` and ``lecun_uniform`` it has flax's default LeCun-normal
+  kernel (as it always had: the pinned runs of the paper's DDPG start from it). Biases start at zero except
+  under ``fan_in_uniform`` (PyTorch's U(+-1/sqrt(fan_in)) for weights and biases).
+  """
+  limit = 1.0 / math.sqrt(x.shape[-1])
+  bias = nn.initializers.zeros_init()
+  if kernel_init == "fan_in_uniform":
+    kernel = bias = symmetric_uniform(limit)
+  elif kernel_init == "glorot_uniform":
+    kernel = nn.initializers.glorot_uniform()
+  elif role == "input":
+    kernel = nn.initializers.lecun_normal()
+  elif kernel_init == "orthogonal":
+    kernel = orthogonal(out_scale if role == "output" else math.sqrt(2.0))
+  else:
+    kernel = nn.initializers.lecun_uniform()
+  if role == "output" and out_uniform > 0:
+    kernel = symmetric_uniform(out_uniform)
+  return nn.Dense(features, kernel_init=kernel, bias_init=bias, name=name)(x)
+
+
 class MLP(nn.Module):
   """`hidden` dense layers with `activation` (optionally layer-normed), then a linear output layer.
 
@@ -61,7 +90,8 @@ class MLP(nn.Module):
   unused; ``fan_in_uniform``: weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in)) everywhere (PyTorch's
   `nn.Linear` default, so Stable-Baselines3's networks); ``glorot_uniform``: Glorot-uniform weights, zero
   biases everywhere (TensorFlow's `dense` default, so OpenAI Baselines' DDPG). `out_uniform` (> 0): the output kernel
-  U(-out_uniform, out_uniform) instead, whatever `kernel_init` says.
+  U(-out_uniform, out_uniform) instead, whatever `kernel_init` says. The dense layers are named
+  ``Dense_0`` ... ``Dense_<len(hidden)>`` (the output layer last), so that code may find them by name.
   """
 
   hidden: Sequence[int]
@@ -75,31 +105,19 @@ class MLP(nn.Module):
   @nn.compact
   def __call__(self, x):
     act = getattr(nn, self.activation)
-    if self.kernel_init == "fan_in_uniform":
-      dense = lambda n, x, out=False: fan_in_dense(n, x, self.out_uniform if out else 0.0)
-    else:
-      if self.kernel_init == "orthogonal":
-        hidden_init, out_init = orthogonal(math.sqrt(2.0)), orthogonal(self.out_scale)
-      elif self.kernel_init == "glorot_uniform":
-        hidden_init = out_init = nn.initializers.glorot_uniform()
-      else:
-        hidden_init = out_init = nn.initializers.lecun_uniform()
-      if self.out_uniform > 0:
-        out_init = symmetric_uniform(self.out_uniform)
-      dense = lambda n, x, out=False: nn.Dense(n, kernel_init=out_init if out else hidden_init)(x)
-    for h in self.hidden:
-      x = dense(h, x)
+    for i, h in enumerate(self.hidden):
+      x = dense(h, x, self.kernel_init, "hidden", name=layer_name(i))
       if self.layer_norm:
         x = nn.LayerNorm()(x)
       x = act(x)
-    return dense(self.out, x, out=True)
+    return dense(
+      self.out, x, self.kernel_init, "output", self.out_scale, self.out_uniform, layer_name(len(self.hidden))
+    )
 
 
-def fan_in_dense(n: int, x, kernel_limit: float = 0.0):
-  """`nn.Dense(n)(x)` (called inside a compact module) with weights and biases U(+-1/sqrt(fan_in))
-  (PyTorch's default), or the kernel U(+-kernel_limit) when that is > 0."""
-  limit = 1.0 / math.sqrt(x.shape[-1])
-  return nn.Dense(n, kernel_init=symmetric_uniform(kernel_limit or limit), bias_init=symmetric_uniform(limit))(x)
+def layer_name(i: int) -> str:
+  """The name of an MLP's `i`-th dense layer (its output layer is the last)."""
+  return f"Dense_{i}"
 
 
 class GaussianPolicy(nn.Module):
@@ -172,11 +190,13 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-  """DDPG critic: the action enters at the second hidden layer (paper 5.1).
+  """DDPG critic: the action enters at the second hidden layer (paper 5.1), or with the observation at
+  the input (``action_layer=0``, Stable-Baselines3's critic).
 
   `layer_norm` on every hidden layer (Baselines with parameter noise); output layer orthogonal with
   gain 1 (``"default"``: initial Q std ~0.5 on normalised inputs) or U(-3e-3, 3e-3) (``"uniform"``:
-  Q ~0 at the start, so the actor does not begin by following a random dQ/da).
+  Q ~0 at the start, so the actor does not begin by following a random dQ/da). Layers: the observation
+  layer ``Dense_0`` (with ``action_layer=1``), then an `MLP` ``MLP_0`` over the rest.
   """
 
   hidden: Sequence[int]
@@ -188,16 +208,19 @@ class Critic(nn.Module):
   @nn.compact
   def __call__(self, obs, action):
     uniform = 3e-3 if self.out_init == "uniform" else 0.0
-    if self.action_layer == 0:  # with the observation at the input (Stable-Baselines3's critic)
-      mlp = MLP(self.hidden, 1, "relu", self.layer_norm, 1.0, self.kernel_init, uniform)
+    rest = self.hidden if self.action_layer == 0 else self.hidden[1:]
+    mlp = MLP(rest, 1, "relu", self.layer_norm, 1.0, self.kernel_init, uniform, name="MLP_0")
+    if self.action_layer == 0:
       return mlp(jnp.concatenate([obs, action], axis=-1))[..., 0]
-    if self.kernel_init == "fan_in_uniform":
-      x = fan_in_dense(self.hidden[0], obs)
-    elif self.kernel_init == "glorot_uniform":
-      x = nn.Dense(self.hidden[0], kernel_init=nn.initializers.glorot_uniform())(obs)
-    else:
-      x = nn.Dense(self.hidden[0])(obs)
+    x = dense(self.hidden[0], obs, self.kernel_init, "input", name=layer_name(0))
     if self.layer_norm:
       x = nn.LayerNorm()(x)
-    x = jnp.concatenate([nn.relu(x), action], axis=-1)
-    return MLP(self.hidden[1:], 1, "relu", self.layer_norm, 1.0, self.kernel_init, uniform)(x)[..., 0]
+    return mlp(jnp.concatenate([nn.relu(x), action], axis=-1))[..., 0]
+
+  def hidden_kernels(self, params) -> list:
+    """The kernels of the hidden layers in `params` (this critic's variables; not the output layer's),
+    e.g. for an L2 penalty; leaves may carry leading axes (stacked twin critics)."""
+    p = params["params"]
+    if self.action_layer == 0:
+      return [p["MLP_0"][layer_name(i)]["kernel"] for i in range(len(self.hidden))]
+    return [p[layer_name(0)]["kernel"]] + [p["MLP_0"][layer_name(i)]["kernel"] for i in range(len(self.hidden) - 1)]

@@ -7,7 +7,7 @@ import pytest
 from tiny import DDPG as TINY
 
 import envs
-from mjx_starts import config, ddpg
+from mjx_starts import config, ddpg, networks
 
 # The DDPG before the SB3-style defaults: what the parameter-noise tests exercise.
 PARAM_NOISE = ddpg.PARAM_NOISE_OVERRIDES
@@ -307,3 +307,137 @@ def test_fetch_reach_learns_with_the_paper_config_and_not_with_the_earlier_param
     _, m = jax.jit(jax.vmap(algo.train))(keys)
     best[name] = np.asarray(m["eval_success"]).max(axis=1)
   assert best["paper"].max() >= 0.8 and best["paper"].mean() >= 0.5 and np.all(best["earlier"] <= 0.2), best
+
+
+# --- target clipping and TD3's three changes ----------------------------------------------------------
+# A tiny TD3 (twin critics, target smoothing, an actor and targets that step every 3rd of 6 gradient steps),
+# targets clipped to what rewards in [-10, 0] allow; one iteration per chunk, so `iterate` is one iteration.
+TD3_TINY = TINY + (
+  "ddpg.hidden=[8,8,8]",
+  "ddpg.batch_size=16",
+  "ddpg.warmup_steps=0",
+  "ddpg.updates_per_step=6",
+  "eval.every=40",
+  "ddpg.twin_critics=true",
+  "ddpg.target_noise=0.2",
+  "ddpg.policy_delay=3",
+  "ddpg.clip_target=reward_range",
+  "ddpg.reward_range=[-10, 0]",
+)
+
+
+def _with_output_bias(critic_params, hidden, c):
+  """`critic_params` with every weight zero and the output bias `c`: Q = c everywhere."""
+  zero = jax.tree.map(jnp.zeros_like, critic_params)
+  out = networks.layer_name(len(hidden) - 1)  # the critic's MLP over the layers after the action joins
+  mlp = zero["params"]["MLP_0"]
+  return {"params": {**zero["params"], "MLP_0": {**mlp, out: {**mlp[out], "bias": jnp.full_like(mlp[out]["bias"], c)}}}}
+
+
+def test_clipped_targets_never_leave_the_range_the_rewards_allow(nets):
+  cfg = config.load(None, TINY + ("ddpg.clip_target=reward_range", "ddpg.reward_range=[-1, 0]"))
+  algo = ddpg.make(cfg, envs.make(cfg.env))
+  low, high = ddpg.target_bounds(cfg.ddpg)
+  assert (low, high) == (pytest.approx(-100.0), 0.0)
+  reward = jnp.array([-1.0, 0.0, -1.0, 0.0])
+  terminated = jnp.zeros(4)
+  next_obs = jax.random.normal(jax.random.PRNGKey(1), (4, 6))
+  for c, expect in ((50.0, [0.0, 0.0, 0.0, 0.0]), (-500.0, [low] * 4), (-3.0, [-1 - 2.97, -2.97, -1 - 2.97, -2.97])):
+    target = {"actor": nets["actor"], "critic": _with_output_bias(nets["critic"], (32, 32, 32), c)}
+    np.testing.assert_allclose(algo.td_target(target, reward, terminated, next_obs), expect, rtol=1e-6)
+  # Critics far out of range either way: every target inside [low, high], and the unclipped DDPG's are not.
+  unclipped = _algo(())
+  big = jax.random.normal(jax.random.PRNGKey(2), (512, 6)) * 3
+  r = -jnp.round(jax.random.uniform(jax.random.PRNGKey(3), (512,)))
+  out = networks.layer_name(2)
+  for scale in (300.0, -300.0):  # Q x 300: values of +-100s
+    mlp = nets["critic"]["params"]["MLP_0"]
+    critic = {
+      "params": {**nets["critic"]["params"], "MLP_0": {**mlp, out: jax.tree.map(lambda w: w * scale, mlp[out])}}
+    }
+    target = {"actor": nets["actor"], "critic": critic}
+    y, y_raw = algo.td_target(target, r, jnp.zeros(512), big), unclipped.td_target(target, r, jnp.zeros(512), big)
+    assert float(y.min()) >= np.float32(low) and float(y.max()) <= high  # float32 targets, float32 bounds
+    assert float(y_raw.min()) < low or float(y_raw.max()) > high  # the clip was needed
+    inside = (y_raw >= low) & (y_raw <= high)
+    np.testing.assert_array_equal(np.asarray(y)[np.asarray(inside)], np.asarray(y_raw)[np.asarray(inside)])
+
+
+@pytest.fixture(scope="module")
+def td3():
+  """The tiny TD3 and its state after one iteration (40 env steps, 6 gradient steps, 2 of them the actor's)."""
+  algo = _algo(TD3_TINY)
+  return algo, jax.jit(lambda k: algo.iterate(algo.init(k))[0])(jax.random.PRNGKey(0))
+
+
+def test_twin_critics_bootstrap_from_the_smaller_one(td3):
+  algo, ts = td3
+  critics = ts.params["critic"]
+  assert all(w.shape[0] == 2 for w in jax.tree.leaves(critics))  # two critics, stacked
+  assert any(np.any(np.asarray(w[0]) != np.asarray(w[1])) for w in jax.tree.leaves(critics))  # drawn apart
+  reward, terminated = jnp.array([-1.0, -2.0, 0.0]), jnp.array([0.0, 0.0, 1.0])
+  next_obs = jax.random.normal(jax.random.PRNGKey(1), (3, 6))
+  for c0, c1 in ((-3.0, -7.0), (-7.0, -3.0)):
+    const = jax.tree.map(
+      lambda *w: jnp.stack(w),
+      *(_with_output_bias(jax.tree.map(lambda x: x[i], critics), (8, 8, 8), c) for i, c in ((0, c0), (1, c1))),
+    )
+    y = algo.td_target({"actor": ts.params["actor"], "critic": const}, reward, terminated, next_obs)
+    np.testing.assert_allclose(y, [-1 + 0.99 * -7, -2 + 0.99 * -7, 0.0], rtol=1e-6)
+  # Real critics: the target is r + gamma min(Q1', Q2') at mu'(s'), and the two disagree.
+  a = ddpg.Actor((8, 8, 8), 2, layer_norm=False, kernel_init="fan_in_uniform").apply(ts.target["actor"], next_obs)
+  qs = algo.q_values(ts.target["critic"], next_obs, a)
+  assert qs.shape == (2, 3) and np.all(np.asarray(qs[0]) != np.asarray(qs[1]))
+  y = algo.td_target(ts.target, reward, terminated, next_obs)
+  np.testing.assert_allclose(y, np.clip(reward + 0.99 * (1 - terminated) * qs.min(axis=0), -1000, 0), rtol=1e-6)
+
+
+def test_delayed_actor_steps_every_third_update_and_is_bit_identical_between(td3):
+  algo, ts = td3
+  adam_count = lambda opt: int(opt[0].count)
+  assert int(ts.updates) == 6 and adam_count(ts.critic_opt) == 6 and adam_count(ts.actor_opt) == 2
+  step = jax.jit(algo.update, static_argnames="actor_step")
+  key = jax.random.PRNGKey(5)
+  critic_only, _ = step(ts, key, actor_step=False)
+  for name in ("target", "actor_opt"):
+    for a, b in zip(jax.tree.leaves(critic_only[name]), jax.tree.leaves(getattr(ts, name))):
+      np.testing.assert_array_equal(a, b, err_msg=name)
+  for a, b in zip(jax.tree.leaves(critic_only["params"]["actor"]), jax.tree.leaves(ts.params["actor"])):
+    np.testing.assert_array_equal(a, b)
+  assert all(
+    np.any(np.asarray(a) != np.asarray(b))
+    for a, b in zip(*map(jax.tree.leaves, (critic_only["params"]["critic"], ts.params["critic"])))
+  )
+  both, _ = step(ts, key, actor_step=True)
+  assert adam_count(both["actor_opt"]) == 3
+  for name, new, old in (("actor", both["params"]["actor"], ts.params["actor"]), ("target", both["target"], ts.target)):
+    assert all(np.any(np.asarray(a) != np.asarray(b)) for a, b in zip(jax.tree.leaves(new), jax.tree.leaves(old))), name
+  # `learn`'s 6 steps are update, update, update+actor, update, update, update+actor with its keys.
+  learned, _ = jax.jit(algo.learn)(ts, key)
+  manual = ts
+  for j, k in enumerate(jax.random.split(key, 6)):
+    manual = manual.replace(**step(manual, k, actor_step=j % 3 == 2)[0])
+  assert adam_count(learned.actor_opt) == 4 and int(learned.updates) == 12
+  for a, b in zip(jax.tree.leaves(learned.params), jax.tree.leaves(manual.params)):
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+  "overrides, message",
+  [
+    (("ddpg.clip_target=reward_range",), "ddpg.reward_range: got null with ddpg.clip_target reward_range"),
+    (("ddpg.reward_range=[0, -1]",), "ddpg.reward_range: got [0, -1]; allowed: [low, high]"),
+    (("ddpg.reward_range=[-1]",), "ddpg.reward_range: got [-1]; allowed: [low, high]"),
+    (
+      ("ddpg.updates_per_step=5", "ddpg.policy_delay=2"),
+      "ddpg.policy_delay: got 2; allowed: a divisor of ddpg.updates_per_step (5)",
+    ),
+    (("ddpg.target_noise=-0.1",), "ddpg.target_noise: got -0.1; allowed: >= 0.0"),
+    (("ddpg.clip_target=always",), "ddpg.clip_target: got 'always'; allowed: none, reward_range"),
+    (("ddpg.twin_critics=2",), "ddpg.twin_critics: got 2; allowed: true or false"),
+  ],
+)
+def test_bad_td3_and_clipping_settings_name_the_field(overrides, message):
+  with pytest.raises(config.ConfigError) as e:
+    config.load(None, TINY + overrides)
+  assert message in str(e.value)

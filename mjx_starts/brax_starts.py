@@ -70,9 +70,9 @@ def check(cfg: restarts.Config, originals: str = "fresh") -> None:
     raise ValueError(f"starts: got {type(cfg).__name__}; allowed: a mjx_starts.restarts.Config")
   if cfg.buffer == "flat" and cfg.prioritized:
     raise ValueError(
-      "starts.prioritized: got true; a TD-prioritized flat buffer needs the agent's TD errors, which Brax's "
-      "trainers do not hand to the env; allowed here: false (uniform flat), or starts.buffer 'episodic'; "
-      "mjx_starts' own ppo and ddpg support it"
+      "starts.prioritized: got true; allowed: false (a uniform flat buffer), or starts.buffer 'episodic': a "
+      "TD-prioritized flat buffer needs the agent's TD errors, which Brax's trainers do not hand to the env "
+      "(mjx_starts' own ppo and ddpg do)"
     )
   if originals not in ORIGINALS:
     raise ValueError(f"originals: got {originals!r}; allowed: {', '.join(ORIGINALS)}")

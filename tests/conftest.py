@@ -37,19 +37,20 @@ def xla_opt_level() -> str:
   return "default"
 
 
-# The heaviest files first (seconds each in `make test` on 2 idle cores, 2026-12-17), so that pytest-xdist's
-# `--dist loadfile`, which hands out files in collection order, does not end with one worker on a long file
-# while the other idles. Files not named keep their order, after these.
+# The heaviest files first, so that pytest-xdist's `--dist loadfile`, which hands out files in collection
+# order, does not end with one worker on a long file while the other idles. The weights: seconds summed over
+# a file's quick tests in `make test` on the busy 2-core host (2026-12-18, load ~7, so only their order
+# matters; test_brax_starts.py placed by its size). Files not named keep their order, after these.
 HEAVY_FIRST = (
-  "test_restarts.py",  # 71
-  "test_thrower.py",  # 67
-  "test_loop.py",  # 58
-  "test_ddpg.py",  # 53
-  "test_fetch_reach_joints.py",  # 48
-  "test_fetch_reach.py",  # 33
-  "test_buffers.py",  # 26
-  "test_snapshot.py",  # 23
-  "test_ppo.py",  # 23
+  "test_restarts.py",  # 198
+  "test_ddpg.py",  # 150
+  "test_brax_starts.py",
+  "test_thrower.py",  # ~90
+  "test_fetch_reach_joints.py",  # ~80
+  "test_loop.py",  # 70
+  "test_buffers.py",  # 68
+  "test_fetch_reach.py",  # ~65
+  "test_sum_tree.py",  # 26
 )
 
 

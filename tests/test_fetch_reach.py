@@ -72,6 +72,7 @@ def test_start_never_solved():
   assert abs(offset.std() - 0.3 / np.sqrt(12)) < 0.005
 
 
+@pytest.mark.slow  # compiles another env's reset: CI runs it (make test-all)
 def test_goal_fallback_is_not_solved():
   env = FetchReach(num_goal_draws=1, target_range=0.01)  # every draw is within the threshold
   s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 256))

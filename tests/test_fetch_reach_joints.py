@@ -95,6 +95,7 @@ def test_goals_are_gripper_positions_of_joint_configurations_in_range(env, fns):
   assert np.all(np.abs(q - np.asarray(env.q_start)) <= env.goal_range + 1e-6)
 
 
+@pytest.mark.slow  # compiles a program of its own: CI runs it (make test-all)
 def test_goals_are_reached_by_moving_the_joints_to_their_configuration(env, fns):
   """Reachability in the env's own dynamics: a joint-space controller toward each goal's
   configuration ends within the threshold in every episode, and reward follows the distance rule."""
@@ -123,6 +124,7 @@ def test_goals_are_reached_by_moving_the_joints_to_their_configuration(env, fns)
   assert success[-1].min() == 1.0  # every goal reached and held
 
 
+@pytest.mark.slow  # compiles a program of its own: CI runs it (make test-all)
 def test_goal_fallback_is_not_solved():
   env = FetchReachJoints(goal_range=1e-3)  # every draw is within the threshold
   s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 16))

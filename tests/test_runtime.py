@@ -129,12 +129,17 @@ def test_unsafe_lapack_names_the_kernels_outside_mjxs_own():
 
 
 def test_imports_print_nothing():
-  """`import envs, mjx_starts`, then MJX, Brax and an env, as a user's script does: no "Failed to import warp"
-  lines (MJX's optional Warp probe) and no Brax notice, on stdout or stderr."""
-  code = (
-    "import envs, mjx_starts\nfrom mujoco import mjx\nfrom brax import envs as brax_envs\n"
-    "envs.make('point_mass'); envs.make('hopper')\n"
-  )
+  """`import envs, mjx_starts`, then MJX and an env, as a user's script does: no "Failed to import warp" lines
+  (MJX's optional Warp probe), on stdout or stderr."""
+  out = _python("import envs, mjx_starts\nfrom mujoco import mjx\nenvs.make('point_mass')\n", timeout=120)
+  assert out.returncode == 0, out.stderr
+  assert (out.stdout, out.stderr) == ("", "")
+
+
+@pytest.mark.slow  # Brax's MJCF loading in a fresh interpreter, ~10 s: CI runs it (make test-all)
+def test_brax_envs_print_nothing():
+  """Brax imported after ours and one of its envs made through `envs.make`: no Warp lines, no Brax notice."""
+  code = "import envs\nfrom brax import envs as brax_envs\nenvs.make('hopper')\n"
   out = _python(code, timeout=120)
   assert out.returncode == 0, out.stderr
   assert (out.stdout, out.stderr) == ("", "")

@@ -112,6 +112,7 @@ def test_torque_cost_sees_the_raw_action_while_the_motors_see_its_clamp(env, fns
   )
 
 
+@pytest.mark.slow  # the 20-step Thrower rollout compiles for these three: CI runs them (make test-all)
 def test_flight_is_ballistic_and_lands_at_the_exact_point(env, fns):
   reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(4), N))
@@ -127,6 +128,7 @@ def test_flight_is_ballistic_and_lands_at_the_exact_point(env, fns):
   np.testing.assert_array_equal(np.asarray(success).sum(0), 1.0)
 
 
+@pytest.mark.slow  # the 20-step Thrower rollout compiles for these three: CI runs them (make test-all)
 def test_cup_holds_ball_at_rest_and_tilting_drops_it(env, fns):
   reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(5), N))
@@ -142,6 +144,7 @@ def test_cup_holds_ball_at_rest_and_tilting_drops_it(env, fns):
   assert np.all(np.asarray(done)[-1] == 1.0)
 
 
+@pytest.mark.slow  # the 20-step Thrower rollout compiles for these three: CI runs them (make test-all)
 def test_snapshot_restore_bit_exact(env, fns):
   reset, _, rollout = fns
   s0 = reset(jax.random.split(jax.random.PRNGKey(6), N))

@@ -36,7 +36,10 @@ What the wrapper does, and decides where Brax and the paper leave it open:
   begins at a reset: an original start. The metric ``starts_buffered_per_step`` shows it:
   ``eval/episode_starts_buffered_per_step`` is 0 (tested), while in training it is the share of steps
   in episodes from buffered starts (``episode/...`` with ``log_training_metrics=True``);
-  ``starts_fill_per_step`` is the buffer's fill.
+  ``starts_fill_per_step`` is the buffer's fill. For envs with a ``success`` metric, ``success_at_end``
+  is its value at an episode's last step, so Brax's per-episode sum of it
+  (``eval/episode_success_at_end``) is the share of episodes that end in success, as our own
+  evaluation reports it (Brax's ``eval/episode_success`` sums ``success`` over the episode's steps).
 - **Resets during training.** Brax PPO's ``num_resets_per_eval > 0`` resets the training envs between
   epochs through ``env.reset``, which would start an empty buffer each time: a reset traced inside
   Brax's ``pmap`` after a step was traced there is refused (``refuse_late_reset=False`` allows it,
@@ -61,7 +64,7 @@ from mjx_starts import restarts, snapshot
 ORIGINALS = ("fresh", "first")
 _OURS_INFO = ("starts", "starts_buffer", "starts_steps", "starts_next_steps")
 _BRAX_AXIS = "i"  # brax.training.agents.{ppo,sac}.train._PMAP_AXIS_NAME
-_OURS_METRICS = ("starts_buffered_per_step", "starts_fill_per_step")
+_OURS_METRICS = ("starts_buffered_per_step", "starts_fill_per_step", "success_at_end")
 
 
 def check(cfg: restarts.Config, originals: str = "fresh") -> None:
@@ -157,9 +160,12 @@ class StartsWrapper(Wrapper):
     info["starts_next_steps"] = jnp.zeros(n, jnp.float32)
     if self.originals == "first":
       info["first_pipeline_state"], info["first_obs"] = state.pipeline_state, state.obs
-    zero = jnp.zeros(n, jnp.float32)
-    info["episode_metrics"] = {**info["episode_metrics"], **{k: zero for k in _OURS_METRICS}}
-    return state.replace(info=info, metrics={**state.metrics, **{k: zero for k in _OURS_METRICS}})
+    zero = {k: jnp.zeros(n, jnp.float32) for k in self._metric_names()}
+    info["episode_metrics"] = {**info["episode_metrics"], **zero}
+    return state.replace(info=info, metrics={**state.metrics, **zero})
+
+  def _metric_names(self):
+    return _OURS_METRICS if "success" in self._raw_metrics else _OURS_METRICS[:2]
 
   def step(self, state: State, action: jax.Array) -> State:
     self._stepped = self._stepped or _in_brax_pmap()
@@ -195,6 +201,8 @@ class StartsWrapper(Wrapper):
     info = {**nstate.info, **new["info"]}
     fill = jnp.broadcast_to(buffer.size(buf).astype(jnp.float32) if buffer is not None else 0.0, buffered.shape)
     ours = {"starts_buffered_per_step": buffered, "starts_fill_per_step": fill}
+    if "success" in self._raw_metrics:  # an episode's sum of it is 1 when its last step succeeded
+      ours["success_at_end"] = nstate.metrics["success"] * done
     prev_done = state.info["episode_done"]
     episode = dict(info["episode_metrics"])
     for k, v in ours.items():

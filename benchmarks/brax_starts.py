@@ -1,0 +1,193 @@
+"""Brax's own PPO and SAC with and without start buffers (`mjx_starts.brax_starts`), several seeds per arm.
+
+Each run is Brax's unchanged ``ppo.train`` / ``sac.train``; the buffer arm passes
+``wrap_env_fn=brax_starts.wrap_env_fn(cfg)``, the baseline Brax's own wrapper. Seeds run one after the
+other (Brax's trainers are host loops, not vmappable). Per seed: the evaluation curve (Brax's
+``Evaluator``: greedy actions, from the original starts only), steps to the first success and to 90 %
+success; per arm the `mjx_starts.summary` table. Writes JSON (``--out``).
+
+    python benchmarks/brax_starts.py --task ppo_point_mass_far --seeds 0 1 2 3 4 --out docs/brax/ppo_point_mass_far.json
+
+Tasks (`TASKS`): the settings of each are below, beside the buffer each arm uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import time
+
+from mjx_starts import runtime
+
+runtime.configure()
+
+import jax  # noqa: E402
+from brax.training.agents.ppo import networks as ppo_networks, train as brax_ppo  # noqa: E402
+from brax.training.agents.sac import networks as sac_networks, train as brax_sac  # noqa: E402
+
+import envs  # noqa: E402
+from mjx_starts import brax_starts, restarts, summary  # noqa: E402
+
+# The demo's PPO (configs/default.yaml) in Brax's terms: 30 envs x 64 steps per update (1,920), 30
+# minibatches of one 64-step trajectory, 10 epochs, lr 1e-3, entropy 0.02, 2x64 tanh nets.
+DEMO_PPO = dict(
+  episode_length=50,
+  num_envs=30,
+  unroll_length=64,
+  batch_size=1,
+  num_minibatches=30,
+  num_updates_per_batch=10,
+  learning_rate=1e-3,
+  entropy_cost=0.02,
+  discounting=0.99,
+  gae_lambda=0.95,
+  normalize_observations=True,
+  num_eval_envs=20,  # 40 % of them is whole: the evaluation env is wrapped too (its buffer is never used)
+  deterministic_eval=True,
+  network_factory=functools.partial(
+    ppo_networks.make_ppo_networks,
+    policy_hidden_layer_sizes=(64, 64),
+    value_hidden_layer_sizes=(64, 64),
+    activation=jax.nn.tanh,
+  ),
+)
+# The Figure 3 PPO (configs/paper/fig3_thrower_ppo_episodic.yaml) at a CPU scale, on the clipped Thrower:
+# 80 envs x 25 steps (2,000 per update), 40 minibatches of 50 steps (2 trajectories of 25), 10 epochs,
+# lr 1e-3, entropy 0.02, 8 stochastic evaluation episodes (paper 5.1.2).
+THROWER_PPO = dict(
+  DEMO_PPO,
+  episode_length=100,
+  num_envs=80,
+  unroll_length=25,
+  batch_size=2,
+  num_minibatches=40,
+  num_eval_envs=8,
+  deterministic_eval=False,
+)
+# Brax SAC, small nets (2x64); Brax takes `grad_updates_per_step` gradient steps per step of all envs:
+# 16 envs and 8 updates of batch 256 is one gradient step per 2 env steps.
+SAC = dict(
+  num_envs=16,
+  batch_size=256,
+  grad_updates_per_step=8,
+  min_replay_size=1000,
+  max_replay_size=200_000,
+  learning_rate=1e-3,
+  discounting=0.98,
+  reward_scaling=1.0,
+  normalize_observations=True,
+  num_eval_envs=16,
+  deterministic_eval=True,
+  network_factory=functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=(64, 64)),
+)
+
+# task -> (trainer, env, trainer settings, total steps, evaluations, the buffer arm's `starts:`)
+TASKS = {
+  "ppo_point_mass_far": (
+    "ppo",
+    "point_mass_far",
+    DEMO_PPO,
+    460_800,
+    25,
+    restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
+  ),
+  "ppo_thrower": (
+    "ppo",
+    "thrower",
+    THROWER_PPO,
+    400_000,
+    21,
+    # 37.5 %, not the paper configs' 40 %: Brax wraps the evaluation env too, and 3 of its 8 envs is whole
+    restarts.Config(buffer="episodic", ratio=0.375, num_main=50, num_sub=10, start_after=1000),
+  ),
+  "sac_fetch_reach": (
+    "sac",
+    "fetch_reach",
+    dict(SAC, episode_length=50),
+    80_000,
+    17,
+    restarts.Config(buffer="episodic", ratio=0.5, num_main=100, num_sub=10, start_after=10_000),
+  ),
+  "sac_point_mass_far": (
+    "sac",
+    "point_mass_far",
+    dict(SAC, episode_length=50),
+    80_000,
+    17,
+    restarts.Config(buffer="episodic", ratio=0.5, num_main=100, num_sub=10, start_after=1000),
+  ),
+}
+
+
+def run(task: str, arm: str, seed: int, steps=None) -> dict:
+  """One Brax training run of `task`'s `arm` ('baseline' or 'buffer'): its evaluation curve and wall-clock.
+
+  Both arms train through `brax_starts.wrap_env_fn` with fresh original starts (the baseline at ratio
+  0, no buffer), so the arms differ only by the buffer and both read success as our evaluation does
+  (``success_at_end``). Brax's own ``AutoResetWrapper`` restarts each env at its first state and keeps
+  the env's ``info``: on FetchReach one goal per env for the whole run, and on the Thrower a ball that
+  stays ``landed``, so every later episode ends at once.
+  """
+  trainer, env_name, kw, total, evals, cfg = TASKS[task]
+  train = brax_ppo.train if trainer == "ppo" else brax_sac.train
+  curve = []
+
+  def progress(step, metrics):
+    if "eval/episode_success_at_end" in metrics:
+      share = float(metrics["eval/episode_success_at_end"])
+      curve.append(
+        {
+          "steps": int(step),
+          "eval_success": share,
+          "eval_any_success": float(share > 0),  # the Thrower's rule: any of the evaluation episodes (paper 5.1.2)
+          "eval_return": float(metrics["eval/episode_reward"]),
+          "eval_buffered": float(metrics["eval/episode_starts_buffered_per_step"]),
+        }
+      )
+
+  wrap = brax_starts.wrap_env_fn(cfg if arm == "buffer" else restarts.Config())
+  t = time.time()
+  train(
+    envs.make(env_name),
+    num_timesteps=steps or total,
+    num_evals=evals,
+    wrap_env_fn=wrap,
+    progress_fn=progress,
+    seed=seed,
+    **kw,
+  )
+  return {"task": task, "arm": arm, "seed": seed, "wall_s": round(time.time() - t, 1), "curve": curve}
+
+
+def main():
+  p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+  p.add_argument("--task", choices=sorted(TASKS), required=True)
+  p.add_argument("--arms", nargs="+", default=["baseline", "buffer"], choices=["baseline", "buffer"])
+  p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+  p.add_argument("--steps", type=int, help="override the task's total steps")
+  p.add_argument("--out", help="write the runs and the table here (JSON)")
+  a = p.parse_args()
+  runs = []
+  for arm in a.arms:
+    for seed in a.seeds:
+      r = run(a.task, arm, seed, a.steps)
+      runs.append(r)
+      last = r["curve"][-1] if r["curve"] else {}
+      print(f"{a.task} {arm} seed {seed}: {r['wall_s']} s, final {last}", flush=True)
+      if a.out:
+        json.dump({"task": a.task, "runs": runs}, open(a.out, "w"), indent=1)
+  rows = [
+    dict(c, ratio=0.0 if r["arm"] == "baseline" else TASKS[a.task][5].ratio, seed=r["seed"])
+    for r in runs
+    for c in r["curve"]
+  ]
+  metric = "eval_any_success" if "thrower" in a.task else "eval_success"
+  table = summary.format_table(summary.arms(rows, metric=metric), buffer=TASKS[a.task][5].buffer)
+  print(table)
+  if a.out:
+    json.dump({"task": a.task, "runs": runs, "table": table}, open(a.out, "w"), indent=1)
+
+
+if __name__ == "__main__":
+  main()

@@ -3,7 +3,8 @@
 `make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
 as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
 Importing `envs` sets the XLA:CPU flags when JAX has not started yet and keeps MJX's import quiet
-(`envs.xla_cpu`), so vmapped MJX is fast from a user's own script too.
+(`envs.xla_cpu`), so vmapped MJX is fast from a user's own script too, and gives JAX the
+``device_put_replicated`` that Brax's trainers call (`envs.brax_compat`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ import warnings
 from envs import xla_cpu as _xla_cpu
 
 _xla_cpu.apply_on_import()
+
+from envs import brax_compat as _brax_compat  # noqa: E402  (after the XLA flags)
+
+_brax_compat.install()  # Brax 0.14's trainers call jax.device_put_replicated, which JAX 0.10 removed
 
 # name -> (module, class, time limit T, constructor kwargs)
 _REGISTRY = {

@@ -48,8 +48,8 @@ What the wrapper does, and decides where Brax and the paper leave it open:
 - Not supported, with an error: ``action_repeat != 1`` and ``randomization_fn`` (a restored start
   would need its own randomized model).
 
-Brax 0.14 calls ``jax.device_put_replicated``, which JAX 0.10 removed; importing `mjx_starts`
-installs a replacement that places one copy per device (`mjx_starts.compat`).
+Brax 0.14 calls ``jax.device_put_replicated``, which JAX 0.10 removed; importing `envs` or `mjx_starts`
+installs a replacement that places one copy per device (`envs.brax_compat`).
 """
 
 from __future__ import annotations

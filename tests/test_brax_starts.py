@@ -202,6 +202,11 @@ PMAP_SCRIPT = textwrap.dedent("""
     for _ in range(5):
         state = step(state)
     out = {"writes": np.asarray(state.info["starts_buffer"].writes).tolist()}
+    # The compat device_put_replicated: one copy per device, shard i on device i.
+    rep = jax.device_put_replicated({"a": jnp.arange(3.0)}, jax.devices())["a"]
+    shards = rep.addressable_shards
+    out["replicated"] = [[str(s.device) for s in shards] == [str(d) for d in jax.devices()], rep.shape == (2, 3),
+                         all(np.array_equal(s.data[0], np.arange(3.0)) for s in shards)]
     # Brax's PPO over both devices (the compat device_put_replicated and Brax's _unpmap).
     seen = []
     _, params, metrics = ppo.train(envs.make("point_mass_far"), num_timesteps=1280, episode_length=6, num_envs=8,
@@ -229,6 +234,7 @@ def test_under_brax_pmap_on_two_devices_each_device_keeps_its_own_buffer():
   proc = subprocess.run([sys.executable, "-c", PMAP_SCRIPT], env=env, capture_output=True, text=True, timeout=900)
   assert proc.returncode == 0, proc.stderr[-3000:]
   out = json.loads(proc.stdout.split("RESULT")[-1])
+  assert out["replicated"] == [True, True, True]
   assert out["writes"] == [20, 20]  # 4 envs x 5 steps on each device, into that device's own buffer
   assert out["eval_buffered"] == 0.0 and out["train_buffered"] > 0.0
   assert out["late_reset"].startswith("StartsWrapper.reset: a reset of envs that have stepped")

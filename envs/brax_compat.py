@@ -5,7 +5,8 @@ which JAX 0.10 removed. `install` puts `device_put_replicated` in its place when
 over JAX's own): one copy of each leaf per device, stacked on a new leading axis and sharded along it,
 so shard ``i`` lives on ``devices[i]``. That is what Brax's ``pmap`` and its ``_unpmap`` (which reads
 the first addressable shard) expect; a plain ``jnp.stack`` would put the whole stack on one device
-and break ``_unpmap`` with several devices. Importing `mjx_starts` installs it.
+and break ``_unpmap`` with several devices. Importing `envs` (or `mjx_starts`) installs it, so Brax's
+trainers run on our envs from a user's script as they are.
 """
 
 from __future__ import annotations

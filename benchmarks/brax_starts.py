@@ -120,7 +120,7 @@ TASKS = {
 }
 
 
-def run(task: str, arm: str, seed: int, steps=None) -> dict:
+def run(task: str, arm: str, seed: int, steps=None, evals=None) -> dict:
   """One Brax training run of `task`'s `arm` ('baseline' or 'buffer'): its evaluation curve and wall-clock.
 
   Both arms train through `brax_starts.wrap_env_fn` with fresh original starts (the baseline at ratio
@@ -129,7 +129,7 @@ def run(task: str, arm: str, seed: int, steps=None) -> dict:
   the env's ``info``: on FetchReach one goal per env for the whole run, and on the Thrower a ball that
   stays ``landed``, so every later episode ends at once.
   """
-  trainer, env_name, kw, total, evals, cfg = TASKS[task]
+  trainer, env_name, kw, total, num_evals, cfg = TASKS[task]
   train = brax_ppo.train if trainer == "ppo" else brax_sac.train
   curve = []
 
@@ -151,7 +151,7 @@ def run(task: str, arm: str, seed: int, steps=None) -> dict:
   train(
     envs.make(env_name),
     num_timesteps=steps or total,
-    num_evals=evals,
+    num_evals=evals or num_evals,
     wrap_env_fn=wrap,
     progress_fn=progress,
     seed=seed,
@@ -167,11 +167,12 @@ def main():
   p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
   p.add_argument("--steps", type=int, help="override the task's total steps")
   p.add_argument("--out", help="write the runs and the table here (JSON)")
+  p.add_argument("--evals", type=int, help="override the task's number of evaluations")
   a = p.parse_args()
   runs = []
   for arm in a.arms:
     for seed in a.seeds:
-      r = run(a.task, arm, seed, a.steps)
+      r = run(a.task, arm, seed, a.steps, a.evals)
       runs.append(r)
       last = r["curve"][-1] if r["curve"] else {}
       print(f"{a.task} {arm} seed {seed}: {r['wall_s']} s, final {last}", flush=True)

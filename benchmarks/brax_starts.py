@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import time
 
 from mjx_starts import runtime
@@ -23,6 +24,12 @@ from mjx_starts import runtime
 runtime.configure()
 
 import jax  # noqa: E402
+
+# Brax's trainers jit new closures at every call, so each seed would compile its programs again; the
+# programs differ only in their inputs (keys), so JAX's persistent cache serves the seeds after the first.
+jax.config.update(
+  "jax_compilation_cache_dir", os.environ.get("JAX_COMPILATION_CACHE_DIR", "/tmp/jax_cache_brax_starts")
+)
 from brax.training.agents.ppo import networks as ppo_networks, train as brax_ppo  # noqa: E402
 from brax.training.agents.sac import networks as sac_networks, train as brax_sac  # noqa: E402
 

@@ -16,7 +16,8 @@ same start pools, slots, buffers and snapshots), so the two cannot drift apart::
 What the wrapper does, and decides where Brax and the paper leave it open:
 
 - **One buffer per device.** The buffer lives in the env state (``state.info['starts_buffer']``),
-  unbatched; under Brax's ``pmap`` each device's envs share their own. Slots mode (the default) needs
+  unbatched; under Brax's ``pmap`` each device's envs share their own (`start_after` and `min_fill`
+  count that device's env steps and stored states). Slots mode (the default) needs
   ``ratio * envs per device`` to be whole: checked when the reset is traced, with the nearest exact
   values in the error.
 - **Feeding.** Flat: every `store_every`-th step, the states acted in (FIFO, uniform sampling).

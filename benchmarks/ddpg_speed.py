@@ -1,15 +1,16 @@
 """DDPG throughput on the CPU: ours (one vmapped program over all seeds) beside Stable-Baselines3's.
 
 Ours: the Figure 2 DDPG config (FetchReach, 10 envs x 50 steps, 250 gradient steps of batch 256 per
-iteration: 0.5 gradient steps per env step), `--seeds` seeds vmapped in one program; one chunk of
-`--iters` iterations timed after a warm-up (`mjx_starts.timing.median_seconds`, with updates active
-and the replay filled). The same program with 1 gradient step per iteration gives the rollout's share;
-the difference is the gradient steps' cost. Reported: env steps/s and gradient steps/s for the whole
-machine and per seed.
+iteration: 0.5 gradient steps per env step; TD3's twin critics and delayed actor since #31), `--seeds`
+seeds vmapped in one program; one chunk of `--iters` iterations timed after a warm-up
+(`mjx_starts.timing.median_seconds`, with updates active and the replay filled). The same program with 1
+gradient step per iteration gives the rollout's share; the difference is the gradient steps' cost.
+Reported: env steps/s and gradient steps/s for the whole machine and per seed.
 
-SB3 (`--sb3`, needs `make anchors`): `benchmarks/anchors/sb3.py` on our FetchReach through native
-MuJoCo, one process per core (`--sb3-procs`, default: the cores), 1 torch thread each, the same
-replay ratio and batch; its training env steps/s (evaluation excluded) per process, summed.
+SB3 (`--sb3`, needs `make anchors`; `--sb3-algo ddpg,td3` for both): `benchmarks/anchors/sb3.py` on our
+FetchReach through native MuJoCo, one process per core (`--sb3-procs`, default: the cores), 1 torch
+thread each, the same replay ratio and batch; its training env steps/s (evaluation excluded) per
+process, summed.
 
 `--cpu-devices N` (default: one per core, what `train.py` uses): XLA:CPU runs one program on one core;
 with N host devices (``--xla_force_host_platform_device_count=N``) the seeds are sharded over them, as
@@ -85,8 +86,8 @@ def ours(seeds: int, iters: int, repeats: int, overrides=(), devices: int = 1) -
   }
 
 
-def sb3(procs: int, steps: int) -> dict:
-  """SB3 DDPG, `procs` processes at once, each `steps` training steps; their steps/s summed.
+def sb3(procs: int, steps: int, algo: str = "ddpg") -> dict:
+  """SB3's `algo` (ddpg or td3), `procs` processes at once, each `steps` training steps; their steps/s summed.
 
   Each process's rate is taken over its steady state: from its first evaluation after the 1,000 warm-up
   steps (2,000) to its last (`steps`), training time only, so that every step counted runs at the same
@@ -99,7 +100,7 @@ def sb3(procs: int, steps: int) -> dict:
   tmp = tempfile.mkdtemp()
   script = os.path.join(ROOT, "benchmarks", "anchors", "sb3.py")
   cmd = lambda s: (
-    [py, script, "--env", "ours", "--algo", "ddpg", "--seeds", str(s), "--steps", str(steps)]
+    [py, script, "--env", "ours", "--algo", algo, "--seeds", str(s), "--steps", str(steps)]
     + ["--eval-every", "2000", "--eval-episodes", "1", "--out", tmp]
   )
   running = [subprocess.Popen(cmd(s), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for s in range(procs)]
@@ -113,7 +114,7 @@ def sb3(procs: int, steps: int) -> dict:
     first = next(e for e in evals if e["step"] == 2000)
     last = evals[-1]
     rates.append((last["step"] - first["step"]) / (last["train_wall_s"] - first["train_wall_s"]))
-  return {"procs": procs, "steps": steps, "per_process": rates, "env_steps_per_s": sum(rates)}
+  return {"algo": algo, "procs": procs, "steps": steps, "per_process": rates, "env_steps_per_s": sum(rates)}
 
 
 def main():
@@ -125,6 +126,7 @@ def main():
   parser.add_argument("--sb3", action="store_true", help="also time SB3 DDPG (needs make anchors)")
   parser.add_argument("--sb3-procs", type=int, default=os.cpu_count())
   parser.add_argument("--sb3-steps", type=int, default=6000)
+  parser.add_argument("--sb3-algo", default="ddpg", help="ddpg, td3, or both (ddpg,td3), each timed in turn")
   parser.add_argument("--one-device-too", action="store_true", help="also time the one-device program, same process")
   parser.add_argument("--json", default=None)
   parser.add_argument("overrides", nargs="*", help="config overrides for ours, e.g. ddpg.exploration=gaussian")
@@ -143,13 +145,14 @@ def main():
     )
   o = result["ours"]
   if args.sb3:
-    result["sb3"] = sb3(args.sb3_procs, args.sb3_steps)
-    s = result["sb3"]
-    print(
-      f"sb3: {s['procs']} processes, {s['env_steps_per_s']:.0f} env steps/s whole machine "
-      f"(per process {', '.join(f'{r:.0f}' for r in s['per_process'])}); ours / sb3 = "
-      f"{o['env_steps_per_s'] / s['env_steps_per_s']:.1f}"
-    )
+    for algo in args.sb3_algo.split(","):
+      key = "sb3" if algo == "ddpg" else f"sb3_{algo}"
+      result[key] = s = sb3(args.sb3_procs, args.sb3_steps, algo)
+      print(
+        f"sb3 {algo}: {s['procs']} processes, {s['env_steps_per_s']:.0f} env steps/s whole machine "
+        f"(per process {', '.join(f'{r:.0f}' for r in s['per_process'])}); ours / sb3 = "
+        f"{o['env_steps_per_s'] / s['env_steps_per_s']:.1f}"
+      )
   if args.json:
     with open(args.json, "w") as f:
       json.dump(result, f, indent=1)

@@ -112,6 +112,11 @@ class DDPG:
   DDPG as the paper ran it is ``exploration: param, layer_norm: both, kernel_init: glorot_uniform,
   out_init: uniform, critic_l2: 0.01, obs_std_floor: 0.1, time_limit: terminal, action_l2: 0,
   warmup_random: false`` (it did not learn FetchReach here in 64k steps, 0/3 seeds).
+
+  TD3's three changes are on by default (twin critics, target smoothing 0.2 clipped to 0.5, the actor and
+  targets stepping every 2nd gradient step; `mjx_starts.ddpg.TD3_OFF` turns them off), and with a
+  reward range given, ``clip_target: reward_range`` keeps the critic's targets within what the rewards
+  allow (the FetchReach configs: [-1, 0], so [-100, 0]): docs/ddpg.md measures them on fresh seeds.
   """
 
   num_envs: int = field(1, low=1)
@@ -163,20 +168,18 @@ class DDPG:
   reward_range: Optional[tuple] = field(
     None, doc="[low, high] of the env's per-step reward (FetchReach: [-1, 0]); needed by clip_target: reward_range"
   )
-  twin_critics: bool = field(False, doc="two critics, the target from the smaller target critic (TD3)")
-  target_noise: float = field(0.0, low=0.0, doc="std of the noise on the target's action (TD3's smoothing: 0.2)")
+  twin_critics: bool = field(True, doc="two critics, the target from the smaller target critic (TD3)")
+  target_noise: float = field(0.2, low=0.0, doc="std of the noise on the target's action (TD3's smoothing; 0: none)")
   target_noise_clip: float = field(0.5, low=0.0, doc="the target's action noise clipped to +-this (TD3: 0.5)")
   policy_delay: int = field(
-    1, low=1, doc="the actor and the targets step with every policy_delay-th gradient step (TD3: 2)"
+    2,
+    low=1,
+    doc="the actor and the targets step with every policy_delay-th gradient step (TD3: 2); "
+    "cheapest when it divides updates_per_step",
   )
 
   def __post_init__(self):
     schema.check(self, "ddpg")
-    if self.updates_per_step % self.policy_delay:
-      raise ConfigError(
-        f"ddpg.policy_delay: got {self.policy_delay}; allowed: a divisor of ddpg.updates_per_step "
-        f"({self.updates_per_step})"
-      )
     r = self.reward_range
     if r is not None and not (
       len(r) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r) and r[0] <= r[1]

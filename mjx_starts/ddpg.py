@@ -6,14 +6,21 @@ gamma 0.99, observation normalisation, greedy evaluation. Exploration (`explorat
 noise of std `action_noise_std`, clipped to [-1, 1], after `warmup_steps` of uniform-random actions
 (`warmup_random`), as Stable-Baselines3; or adaptive parameter noise (Plappert et al. 2018, OpenAI
 Baselines' settings: initial std 0.2, desired action std 0.2, coefficient 1.01, adaption every 50
-updates). The defaults (`config.DDPG`) are the conditioning that learned the sparse FetchReach as fast
-as SB3's DDPG (README, "DDPG"): PyTorch's fan-in initialisation, no layer norm, observations clipped to
+updates). The defaults (`config.DDPG`) are the conditioning that learned the sparse FetchReach against
+SB3 (docs/ddpg.md): PyTorch's fan-in initialisation, no layer norm, observations clipped to
 +-5 and Baselines' HER action penalty ``action_l2 * mean(mu^2)`` in the actor loss, which keeps the
 actor off tanh's saturated ends (where every failing seed got stuck: the `action_saturated` metric).
 
 The critic's target is ``y = r + gamma * (1 - terminated) * Q'(s', mu'(s'))`` with `s'` the true final
 observation: time limits and buffer horizons are truncations and bootstrap (Pardo et al. 2018); only
-terminations cut the bootstrap. The TD errors ``y - Q(s, a)`` of the visited states are their
+terminations cut the bootstrap. Options (`config.DDPG`): TD3's three changes (Fujimoto et al. 2018; on
+by default): two critics, the target bootstrapping from the smaller target critic; target policy
+smoothing, ``mu'(s')`` plus clipped Gaussian noise; and the actor and both targets stepping only with
+every `policy_delay`-th critic step. And target clipping (``clip_target: reward_range``, as Baselines'
+HER clips its return): with every reward in [low, high], y is clipped to [min(low, 0), max(high, 0)] /
+(1 - gamma), outside of which no value lies (FetchReach's -1/0 rewards: [-100, 0]).
+
+The TD errors ``y - Q(s, a)`` of the visited states are their
 priorities in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
 step from a buffered state, computed like the others from the rollout before this iteration's
 updates, is written back as that state's new priority (`restarts.refresh_priorities`); the episodic
@@ -77,6 +84,7 @@ class DDPG(NamedTuple):
   learn: Any  # learn(state, key) -> (state, info): one iteration's `updates_per_step` gradient steps
   update: Any  # update(state, key, actor_step=True) -> (learner fields, info): one gradient step
   act: Any  # act(params, obs_stats, obs) -> greedy action
+  value: Any  # value(params, obs_stats, obs, action) -> Q(s, a) [B] of the (first) critic, raw observations
   td_target: Any  # td_target(target, reward, terminated, next_obs_normalised, key=None) -> y
   q_values: Any  # q_values(critic_params, obs_normalised, action) -> [num_critics, B]
   polyak: Any  # polyak(target, online) -> target
@@ -171,6 +179,7 @@ def make(cfg: Config, env) -> DDPG:
     learn=learn,
     update=update,
     act=act,
+    value=lambda params, stats, obs, a: nets.q(params["critic"], obs_norm.apply(stats, obs), a),
     td_target=rules.td_target,
     q_values=nets.q_all,
     polyak=rules.polyak,
@@ -339,7 +348,8 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
     """One gradient step from a replay batch (a no-op before warmup); returns (learner fields, info).
 
     The critic's step always; with `actor_step`, also the actor's (its gradient taken against the critic
-    before this step's own critic update, both from one batch) and the targets' Polyak step. `i`
+    before this step's own critic update, both from one batch) and the targets' Polyak step: True or
+    False (static), or a traced boolean (both computed, the step kept where it is true). `i`
     (optional, unbatched): the step's index in `learn`'s scan. Given, the action distance (a fresh
     perturbation and two actor passes) is computed only at steps with ``i % adapt_every == 0``, under a
     `lax.cond` that stays a real branch under the seed vmap; elsewhere it is unused anyway."""
@@ -356,20 +366,22 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
     c_upd, critic_opt = rules.critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
     info = {"critic_loss": c_loss, "q_mean": q.mean()}
     new = dict(critic_opt=critic_opt, updates=ts.updates + 1)
-    if actor_step:
+    critic = optax.apply_updates(ts.params["critic"], c_upd)
+    if actor_step is False:
+      new.update(params={**ts.params, "critic": critic})
+    else:
       (a_loss, mu), a_grads = jax.value_and_grad(rules.actor_loss, has_aux=True)(
         ts.params["actor"], ts.params["critic"], obs
       )
       a_upd, actor_opt = rules.actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
-      params = {
-        "actor": optax.apply_updates(ts.params["actor"], a_upd),
-        "critic": optax.apply_updates(ts.params["critic"], c_upd),
-      }
-      new.update(params=params, target=rules.polyak(ts.target, params), actor_opt=actor_opt)
+      params = {"actor": optax.apply_updates(ts.params["actor"], a_upd), "critic": critic}
+      stepped = dict(params=params, target=rules.polyak(ts.target, params), actor_opt=actor_opt)
+      if actor_step is not True:  # a traced flag: the actor's and targets' step taken where it is set
+        kept = dict(params={**ts.params, "critic": critic}, target=ts.target, actor_opt=ts.actor_opt)
+        stepped = jax.tree.map(lambda n, o: jnp.where(actor_step, n, o), stepped, kept)
+      new.update(stepped)
       # How saturated the actor is on the replay batch: mean |mu(s)| and the share of |mu| > 0.99.
       info.update(actor_loss=a_loss, action_abs_mean=jnp.abs(mu).mean(), action_saturated=(jnp.abs(mu) > 0.99).mean())
-    else:
-      new.update(params={**ts.params, "critic": optax.apply_updates(ts.params["critic"], c_upd)})
     if d.clip_target != "none":
       info["target_mean"] = y.mean()
 
@@ -392,17 +404,30 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
     return new, info
 
   def learn(ts: TrainState, key):
-    """`updates_per_step` gradient steps in groups of `policy_delay` (the actor steps with the group's
-    last); the replay, statistics and step count stay fixed meanwhile.
+    """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile.
 
     All or none of them are active (`active` depends only on fields fixed here), so `updates` is a
-    multiple of `updates_per_step` on entry: the actor steps exactly at every `policy_delay`-th update,
-    and when `updates_per_step` is a multiple of `adapt_every`, the noise adaptions are at the scan
+    multiple of `updates_per_step` on entry. When `policy_delay` divides `updates_per_step`, the steps
+    run in groups of `policy_delay` with the actor's step in each group's last (no actor work in the
+    others); otherwise every step computes the actor's step and keeps it at every `policy_delay`-th
+    update. When `updates_per_step` is a multiple of `adapt_every`, the noise adaptions are at the scan
     indices ``i % adapt_every == 0`` (`update` skips the distance elsewhere)."""
-    k, groups = d.policy_delay, d.updates_per_step // d.policy_delay
-    aligned = d.updates_per_step % d.adapt_every == 0
+    k, n = d.policy_delay, d.updates_per_step
+    aligned = n % d.adapt_every == 0
+    keys, idx = jax.random.split(key, n), jnp.arange(n)
+    learner = {name: getattr(ts, name) for name in LEARNER}
 
-    def body(learner, x):
+    if n % k:
+
+      def step(learner, x):
+        key, i = x
+        due = (learner["updates"] + 1) % k == 0
+        return update(ts.replace(**learner), key, i if aligned else None, actor_step=due)
+
+      learner, info = jax.lax.scan(step, learner, (keys, idx))
+      return ts.replace(**learner), info
+
+    def group(learner, x):
       keys, idx = x
       infos = []
       for j in range(k):
@@ -413,9 +438,8 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
         critic_info = jax.tree.map(lambda *v: jnp.mean(jnp.stack(v)), *[{n: i[n] for n in critic_info} for i in infos])
       return learner, {**critic_info, **{n: infos[-1][n] for n in ACTOR_METRICS}}
 
-    keys = jax.random.split(key, d.updates_per_step)
-    xs = (keys.reshape((groups, k) + keys.shape[1:]), jnp.arange(d.updates_per_step).reshape(groups, k))
-    learner, info = jax.lax.scan(body, {name: getattr(ts, name) for name in LEARNER}, xs)
+    xs = (keys.reshape((n // k, k) + keys.shape[1:]), idx.reshape(n // k, k))
+    learner, info = jax.lax.scan(group, learner, xs)
     return ts.replace(**learner), info
 
   return update, learn

@@ -420,6 +420,14 @@ def test_delayed_actor_steps_every_third_update_and_is_bit_identical_between(td3
   assert adam_count(learned.actor_opt) == 4 and int(learned.updates) == 12
   for a, b in zip(jax.tree.leaves(learned.params), jax.tree.leaves(manual.params)):
     np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+  # 4 steps a call, a delay of 3 that does not divide them: the actor steps at updates 9, 12, 15, 18, ...
+  uneven = _algo(TD3_TINY + ("ddpg.updates_per_step=4",))
+  learn4, counts = jax.jit(uneven.learn), []
+  state = ts
+  for _ in range(3):
+    state, _ = learn4(state, key)
+    counts.append((int(state.updates), adam_count(state.actor_opt)))
+  assert counts == [(10, 3), (14, 4), (18, 6)], counts
 
 
 @pytest.mark.parametrize(
@@ -428,10 +436,7 @@ def test_delayed_actor_steps_every_third_update_and_is_bit_identical_between(td3
     (("ddpg.clip_target=reward_range",), "ddpg.reward_range: got null with ddpg.clip_target reward_range"),
     (("ddpg.reward_range=[0, -1]",), "ddpg.reward_range: got [0, -1]; allowed: [low, high]"),
     (("ddpg.reward_range=[-1]",), "ddpg.reward_range: got [-1]; allowed: [low, high]"),
-    (
-      ("ddpg.updates_per_step=5", "ddpg.policy_delay=2"),
-      "ddpg.policy_delay: got 2; allowed: a divisor of ddpg.updates_per_step (5)",
-    ),
+    (("ddpg.policy_delay=0",), "ddpg.policy_delay: got 0; allowed: >= 1"),
     (("ddpg.target_noise=-0.1",), "ddpg.target_noise: got -0.1; allowed: >= 0.0"),
     (("ddpg.clip_target=always",), "ddpg.clip_target: got 'always'; allowed: none, reward_range"),
     (("ddpg.twin_critics=2",), "ddpg.twin_critics: got 2; allowed: true or false"),

@@ -88,7 +88,7 @@ def test_table_hit_terminates_without_reward(env, fns):
   s = reset(jax.random.split(jax.random.PRNGKey(3), N))
   beside = s.info["goal"] + jnp.array([env.goal_half_size + 0.01, 0.0, 0.0])
   s = _free_ball(env, s, beside.at[:, 2].set(env.hit_z + 1e-3), jnp.zeros((N, 3)))
-  a = jnp.full((N, 7), 0.5)
+  a = jnp.full((N, 7), 0.5, jnp.float32)  # strongly typed, as the compiled step was: no second compile
   s = step(s, a)
   np.testing.assert_array_equal(np.asarray(s.done), 1.0)
   np.testing.assert_array_equal(np.asarray(s.metrics["table_hit"]), 1.0)

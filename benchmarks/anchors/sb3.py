@@ -30,7 +30,8 @@ at the paper's learning rate 1e-4 and SB3's defaults otherwise (one env, 2,048 s
 epochs of minibatches of 64, 64 x 64 tanh networks, GAE 0.95, clip 0.2), observations normalised by
 ``VecNormalize`` (clip 10, SB3's default); ``--learning-starts`` does not apply.
 
-Evaluation: every ``--eval-every`` env steps (and at step 0), ``--eval-episodes`` greedy episodes
+Evaluation: every ``--eval-every`` env steps (and at step 0; ``--stop-at 0.9`` ends a seed at its first
+evaluation at >= 90 %, for steps-to-90 % tables at less machine time), ``--eval-episodes`` greedy episodes
 (``deterministic=True``) on a separate env whose normaliser is a copy of the training one; success = the
 env's ``is_success`` at the episode's last step. One process, ``torch.set_num_threads(1)``. One JSON per
 (env, algo, seed) in ``--out`` (``{env}_{algo}_seed{seed}.json``), rewritten after every evaluation:
@@ -223,11 +224,14 @@ def run(args, seed: int) -> dict:
     def _on_step(self) -> bool:
       if self.num_timesteps % args.eval_every == 0:
         do_eval(self.num_timesteps)
+        if args.stop_at is not None and record["evals"][-1]["success"] >= args.stop_at:
+          record["stopped_at"] = self.num_timesteps
+          return False  # SB3 ends `learn` here
       return True
 
   do_eval(0)
   model.learn(total_timesteps=args.steps, callback=EvalEvery())
-  if not record["evals"] or record["evals"][-1]["step"] != args.steps:
+  if "stopped_at" not in record and (not record["evals"] or record["evals"][-1]["step"] != args.steps):
     do_eval(args.steps)
   record["raw_env_steps_per_s"] = raw_env_rate(args.env)
   with open(path, "w") as f:
@@ -245,6 +249,13 @@ def main(argv=None):
   p.add_argument("--eval-every", type=int, default=10_000)
   p.add_argument("--eval-episodes", type=int, default=20)
   p.add_argument("--learning-starts", type=int, default=1000)
+  p.add_argument(
+    "--stop-at",
+    type=float,
+    default=None,
+    help="end a seed at its first evaluation with greedy success >= this (its steps to that level are known; "
+    "the JSON records `stopped_at`); seeds that never get there run all --steps",
+  )
   p.add_argument("--out", default="docs/anchors")
   p.add_argument("--dry", action="store_true", help="2,000 steps, evaluation every 1,000 (5 episodes), to /tmp")
   args = p.parse_args(argv)

@@ -14,6 +14,10 @@
 # Total steps: the paper does not print Figure 2's axis; 150k steps (on the FetchReach before it was
 # matched to the real one, the baseline reached 90 % greedy success at 12k-76k steps in 6 seeds).
 # Evaluation: 10 greedy episodes every 2,000 steps (the paper: one; 10 resolve steps-to-90 % per seed). Replay capacity = the whole run.
+# TD3's three changes and target clipping (docs/ddpg.md): twin critics (the target from the smaller),
+# target smoothing N(0, 0.2^2) clipped to +-0.5, the actor and the targets stepping every 2nd gradient step,
+# and the target clipped to [-100, 0], all that rewards of -1 and 0 allow (measured on fresh seeds there;
+# the DDPG of 2026-12-17 was seed-fragile, its Q up to +29 where every true value is <= 0).
 name: fig2_fetch_reach_ddpg_episodic
 env: fetch_reach
 agent: ddpg
@@ -25,6 +29,8 @@ ddpg: {num_envs: 10, steps_per_update: 50, updates_per_step: 250, batch_size: 25
        warmup_steps: 1000, actor_lr: 0.001, critic_lr: 0.001, gamma: 0.99, polyak: 0.99,
        exploration: gaussian, action_noise_std: 0.2, warmup_random: true, layer_norm: none,
        kernel_init: fan_in_uniform, out_init: default, critic_action_layer: 1, action_l2: 1.0, critic_l2: 0.0,
-       obs_clip: 5.0, obs_std_floor: 0.0, time_limit: bootstrap}
+       obs_clip: 5.0, obs_std_floor: 0.0, time_limit: bootstrap,
+       twin_critics: true, target_noise: 0.2, target_noise_clip: 0.5, policy_delay: 2,
+       clip_target: reward_range, reward_range: [-1, 0]}
 starts: {buffer: episodic, num_main: 100, num_sub: 10, start_after: 10000}
 ratios: [0.1, 0.2, 0.4, 0.6]

@@ -167,15 +167,30 @@ def run(task: str, arm: str, seed: int, steps=None, evals=None) -> dict:
   return {"task": task, "arm": arm, "seed": seed, "wall_s": round(time.time() - t, 1), "curve": curve}
 
 
+def table(task: str, runs: list) -> str:
+  """The `mjx_starts.summary` table of `runs` of `task` (both arms)."""
+  cfg = TASKS[task][5]
+  rows = [dict(c, ratio=0.0 if r["arm"] == "baseline" else cfg.ratio, seed=r["seed"]) for r in runs for c in r["curve"]]
+  metric = "eval_any_success" if "thrower" in task else "eval_success"
+  return summary.format_table(summary.arms(rows, metric=metric), buffer=cfg.buffer)
+
+
 def main():
   p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-  p.add_argument("--task", choices=sorted(TASKS), required=True)
+  p.add_argument("--task", choices=sorted(TASKS))
   p.add_argument("--arms", nargs="+", default=["baseline", "buffer"], choices=["baseline", "buffer"])
   p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
   p.add_argument("--steps", type=int, help="override the task's total steps")
-  p.add_argument("--out", help="write the runs and the table here (JSON)")
   p.add_argument("--evals", type=int, help="override the task's number of evaluations")
+  p.add_argument("--out", help="write the runs and the table here (JSON)")
+  p.add_argument("--table", nargs="+", metavar="JSON", help="only print the table of runs written before (one task)")
   a = p.parse_args()
+  if a.table:
+    files = [json.load(open(f)) for f in a.table]
+    print(table(files[0]["task"], [r for f in files for r in f["runs"]]))
+    return
+  if not a.task:
+    p.error("--task is required (or --table)")
   runs = []
   for arm in a.arms:
     for seed in a.seeds:
@@ -185,16 +200,10 @@ def main():
       print(f"{a.task} {arm} seed {seed}: {r['wall_s']} s, final {last}", flush=True)
       if a.out:
         json.dump({"task": a.task, "runs": runs}, open(a.out, "w"), indent=1)
-  rows = [
-    dict(c, ratio=0.0 if r["arm"] == "baseline" else TASKS[a.task][5].ratio, seed=r["seed"])
-    for r in runs
-    for c in r["curve"]
-  ]
-  metric = "eval_any_success" if "thrower" in a.task else "eval_success"
-  table = summary.format_table(summary.arms(rows, metric=metric), buffer=TASKS[a.task][5].buffer)
-  print(table)
+  text = table(a.task, runs)
+  print(text)
   if a.out:
-    json.dump({"task": a.task, "runs": runs, "table": table}, open(a.out, "w"), indent=1)
+    json.dump({"task": a.task, "runs": runs, "table": text}, open(a.out, "w"), indent=1)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ _xla_cpu.apply_on_import()
 
 from envs import brax_compat as _brax_compat  # noqa: E402  (after the XLA flags)
 
-_brax_compat.install()  # Brax 0.14's trainers call jax.device_put_replicated, which JAX 0.10 removed
+_brax_compat.install_on_import()  # Brax 0.14's trainers call jax.device_put_replicated, which JAX 0.10 removed
 
 # name -> (module, class, time limit T, constructor kwargs)
 _REGISTRY = {

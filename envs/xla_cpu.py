@@ -179,14 +179,24 @@ WARP_ABSENT = ("Failed to import warp: No module named 'warp'", "Failed to impor
 _WARP_PROBE = "mujoco.mjx.warp"
 
 
-class _FilteredLoader(importlib.abc.Loader):
-  """Runs another loader's `exec_module` with stdout captured, then prints it back without `WARP_ABSENT`."""
+class WrappedLoader(importlib.abc.Loader):
+  """Another loader, to be extended: `exec_module` runs the wrapped loader's; the rest is the wrapped loader's."""
 
   def __init__(self, loader):
     self._loader = loader
 
   def create_module(self, spec):
     return self._loader.create_module(spec)
+
+  def exec_module(self, module):
+    self._loader.exec_module(module)
+
+  def __getattr__(self, name):  # resource readers and the rest: the wrapped loader's
+    return getattr(self._loader, name)
+
+
+class _FilteredLoader(WrappedLoader):
+  """Runs another loader's `exec_module` with stdout captured, then prints it back without `WARP_ABSENT`."""
 
   def exec_module(self, module):
     out = io.StringIO()
@@ -198,15 +208,15 @@ class _FilteredLoader(importlib.abc.Loader):
         if line.strip() not in WARP_ABSENT:
           print(line)
 
-  def __getattr__(self, name):  # resource readers and the rest: the wrapped loader's
-    return getattr(self._loader, name)
 
+class _ImportHook(importlib.abc.MetaPathFinder):
+  """Finds module `name` through the other finders and hands back its spec with its loader wrapped by `wrap`."""
 
-class _QuietWarpProbe(importlib.abc.MetaPathFinder):
-  """Finds ``mujoco.mjx.warp`` through the other finders and hands back its spec with a `_FilteredLoader`."""
+  def __init__(self, name: str, wrap):
+    self.name, self.wrap = name, wrap
 
   def find_spec(self, name, path, target=None):
-    if name != _WARP_PROBE:
+    if name != self.name:
       return None
     for finder in sys.meta_path:
       if finder is self or not hasattr(finder, "find_spec"):
@@ -214,14 +224,21 @@ class _QuietWarpProbe(importlib.abc.MetaPathFinder):
       spec = finder.find_spec(name, path, target)
       if spec is not None:
         if spec.loader is not None:
-          spec.loader = _FilteredLoader(spec.loader)
+          spec.loader = self.wrap(spec.loader)
         return spec
     return None
+
+
+def hook_import(name: str, wrap) -> bool:
+  """Make a later import of module `name` run through `wrap(loader)`, a loader of its own. Idempotent; False
+  (nothing done) when `name` is imported already or hooked."""
+  if name in sys.modules or any(isinstance(f, _ImportHook) and f.name == name for f in sys.meta_path):
+    return False
+  sys.meta_path.insert(0, _ImportHook(name, wrap))
+  return True
 
 
 def quiet_mjx_import() -> None:
   """Make later imports of MJX leave out `WARP_ABSENT` (see the module docstring). Idempotent; nothing
   when MJX's Warp probe has been imported already."""
-  if _WARP_PROBE in sys.modules or any(isinstance(f, _QuietWarpProbe) for f in sys.meta_path):
-    return
-  sys.meta_path.insert(0, _QuietWarpProbe())
+  hook_import(_WARP_PROBE, _FilteredLoader)

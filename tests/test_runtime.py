@@ -152,7 +152,7 @@ def test_quiet_import_passes_other_lines_through(tmp_path):
   )
   code = (
     f"import sys; sys.path.insert(0, {str(tmp_path)!r})\n"
-    + "import envs.xla_cpu as x\nx._WARP_PROBE = 'probe'\nimport probe\n"
+    + "import envs.xla_cpu as x\nx.hook_import('probe', x._FilteredLoader)\nimport probe\n"
   )
   out = _python(code, timeout=60)
   assert out.returncode == 0, out.stderr

@@ -118,24 +118,17 @@ def test_brax_evaluation_counts_only_episodes_from_original_starts():
 
   def evaluate(wrap):
     ev = acting.Evaluator(wrap(env, episode_length=20, action_repeat=1), policy, 8, 20, 1, jax.random.PRNGKey(5))
-    return ev.run_evaluation(jnp.float32(1.0), {})
+    return ev.run_evaluation(jnp.float32(1.0), {}), ev._eval_state_to_donate  # the evaluation's last state
 
-  ours = evaluate(brax_starts.wrap_env_fn(cfg))
-  theirs = evaluate(brax_training.wrap)
+  (ours, last), (theirs, _) = evaluate(brax_starts.wrap_env_fn(cfg)), evaluate(brax_training.wrap)
   assert ours["eval/episode_starts_buffered_per_step"] == 0.0
   for k, v in theirs.items():
     if not k.startswith("eval/") or "time" in k or "sps" in k or "walltime" in k:
       continue
     assert np.array_equal(v, ours[k]), k
-  # The evaluated env did restart from the buffer after those first episodes.
-  wrapped = brax_training.EvalWrapper(brax_starts.wrap_env_fn(cfg)(env, episode_length=20))
-  state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(5), 8))
-  step = jax.jit(lambda s: wrapped.step(s, jnp.ones((8, 2))))
-  shares = []
-  for _ in range(20):
-    state = step(state)
-    shares.append(float(state.metrics["starts_buffered_per_step"].mean()))
-  assert max(shares) > 0
+  # ... while in the same unroll, after those first episodes, the envs did restart from the buffer.
+  assert np.asarray(last.info["starts"].from_buffer).all()
+  assert np.asarray(last.info["starts_buffer"].writes) > 8
 
 
 @pytest.mark.slow  # Brax SAC's programs compile for ~40 s on 2 cores

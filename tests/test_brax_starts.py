@@ -61,12 +61,37 @@ def _wrap(cfg, env_name="point_mass_far", **kw):
   return brax_starts.wrap_env_fn(cfg, **kw)(envs.make(env_name), episode_length=T)
 
 
-def test_ratio_0_with_brax_reset_rule_trains_bit_exactly_as_brax_own_wrapper():
-  env = envs.make("point_mass")  # terminates when it leaves the arena: both kinds of episode end occur
+def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_as_brax_own_wrapper_and_trains_alike():
+  """With Brax's reset rule (the first state again), ratio 0 and no buffer, the wrapped env is Brax's own:
+  30 steps of 8 envs with resets by time limit and by termination give the same states bit for bit. Brax's
+  PPO through either trains to the same parameters up to float rounding: the two programs differ (ours
+  carries the buffer bookkeeping), and XLA may fuse them differently, so the last bits of reductions such
+  as the observation normaliser's mean can differ (seen: 1e-9)."""
+  env = envs.make("point_mass", start=(0.97, 0.0), start_noise=0.02)  # pushed right, it terminates in a few steps
+  actions = jax.random.uniform(jax.random.PRNGKey(1), (30, 8, 2), minval=-1, maxval=1).at[:, :4, 0].set(1.0)
+
+  def rollout(wrap):
+    wrapped = wrap(env, episode_length=10)
+
+    @jax.jit
+    def run(key):
+      state = wrapped.reset(jax.random.split(key, 8))
+      return jax.lax.scan(lambda s, a: (wrapped.step(s, a),) * 2, state, actions)[1]
+
+    out = run(jax.random.PRNGKey(2))
+    return out.pipeline_state, out.obs, out.reward, out.done, out.info["steps"], out.info["truncation"]
+
+  theirs, ours = rollout(brax_training.wrap), rollout(brax_starts.wrap_env_fn(restarts.Config(), originals="first"))
+  done = np.asarray(theirs[3])
+  assert done.sum() >= 8 and (np.asarray(theirs[5])[done > 0] == 0).any()  # terminations and truncations both
+  assert all(
+    np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(jax.tree.leaves(theirs), jax.tree.leaves(ours))
+  )
+
   _, theirs, _ = brax_ppo.train(env, **PPO_KW)
   _, ours, _ = brax_ppo.train(env, wrap_env_fn=brax_starts.wrap_env_fn(restarts.Config(), originals="first"), **PPO_KW)
-  same = jax.tree.map(lambda a, b: bool(np.array_equal(np.asarray(a), np.asarray(b))), theirs, ours)
-  assert all(jax.tree.leaves(same))
+  for a, b in zip(jax.tree.leaves(theirs), jax.tree.leaves(ours)):
+    np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0, atol=1e-6)
 
 
 def test_flat_starts_are_visited_states_cut_after_their_horizon_as_truncations():

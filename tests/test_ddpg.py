@@ -292,8 +292,9 @@ def test_gaussian_exploration_is_clipped_mean_plus_noise_and_uniform_in_warmup()
 
 @pytest.mark.slow  # end-to-end: CI runs it (make test-all), make test does not
 def test_fetch_reach_learns_with_the_paper_config_and_not_with_the_earlier_parameter_noise():
-  """Within 24k steps on FetchReach, the Figure 2 DDPG config reaches 100 % greedy success in one of two
-  seeds (0.3 and 1.0 measured) and the earlier DDPG (Baselines' parameter noise on an orthogonal,
+  """Within 24k steps on FetchReach, the Figure 2 DDPG config without TD3's changes and the clip (`TD3_OFF`:
+  the config as measured here) reaches 100 % greedy success in one of two seeds (0.3 and 1.0 measured) and
+  the earlier DDPG (Baselines' parameter noise on an orthogonal,
   layer-normed actor) at most 20 % in either (0/3 seeds learned it in 88k steps, benchmarks/README.md
   "DDPG ablation")."""
   import os
@@ -301,7 +302,7 @@ def test_fetch_reach_learns_with_the_paper_config_and_not_with_the_earlier_param
   path = os.path.join(os.path.dirname(__file__), "..", "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
   keys = jnp.stack([jax.random.PRNGKey(1), jax.random.PRNGKey(2)])
   best = {}
-  for name, extra in (("paper", ()), ("earlier", PARAM_NOISE)):
+  for name, extra in (("paper", ddpg.TD3_OFF), ("earlier", PARAM_NOISE)):
     cfg = config.load(path, ("total_steps=24000", "eval.episodes=10") + extra)
     algo = ddpg.make(cfg, envs.make(cfg.env))
     _, m = jax.jit(jax.vmap(algo.train))(keys)
@@ -335,7 +336,8 @@ def _with_output_bias(critic_params, hidden, c):
 
 
 def test_clipped_targets_never_leave_the_range_the_rewards_allow(nets):
-  cfg = config.load(None, TINY + ("ddpg.clip_target=reward_range", "ddpg.reward_range=[-1, 0]"))
+  # One critic (the `nets` fixture's), so the clip is all that differs from the unclipped DDPG below.
+  cfg = config.load(None, TINY + ddpg.TD3_OFF + ("ddpg.clip_target=reward_range", "ddpg.reward_range=[-1, 0]"))
   algo = ddpg.make(cfg, envs.make(cfg.env))
   low, high = ddpg.target_bounds(cfg.ddpg)
   assert (low, high) == (pytest.approx(-100.0), 0.0)
@@ -346,7 +348,7 @@ def test_clipped_targets_never_leave_the_range_the_rewards_allow(nets):
     target = {"actor": nets["actor"], "critic": _with_output_bias(nets["critic"], (32, 32, 32), c)}
     np.testing.assert_allclose(algo.td_target(target, reward, terminated, next_obs), expect, rtol=1e-6)
   # Critics far out of range either way: every target inside [low, high], and the unclipped DDPG's are not.
-  unclipped = _algo(())
+  unclipped = _algo(ddpg.TD3_OFF)
   big = jax.random.normal(jax.random.PRNGKey(2), (512, 6)) * 3
   r = -jnp.round(jax.random.uniform(jax.random.PRNGKey(3), (512,)))
   out = networks.layer_name(2)
@@ -446,3 +448,23 @@ def test_bad_td3_and_clipping_settings_name_the_field(overrides, message):
   with pytest.raises(config.ConfigError) as e:
     config.load(None, TINY + overrides)
   assert message in str(e.value)
+
+
+@pytest.mark.slow  # end-to-end on FetchReach (4 seeds x 24k steps): CI runs it (make test-all), make test does not
+def test_fetch_reach_defaults_learn_on_every_seed_with_values_in_the_reward_range():
+  """The Figure 2 DDPG config (TD3's three changes, targets clipped to [-100, 0]) on 4 of the tuning seeds
+  (1000-1003): every seed reaches >= 80 % greedy success within 24k steps (1.0 in each, measured in the
+  10-seed tuning run, docs/ddpg.md), and the replay-batch Q of every chunk stays within [-100, 0] (the
+  DDPG before, without the clip or TD3, drifted to Q of +10 to +29 on the seeds that learned: issue 31)."""
+  import os
+
+  path = os.path.join(os.path.dirname(__file__), "..", "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
+  cfg = config.load(path, ("total_steps=24000", "eval.episodes=20"))
+  assert (cfg.ddpg.twin_critics, cfg.ddpg.policy_delay, cfg.ddpg.clip_target) == (True, 2, "reward_range")
+  algo = ddpg.make(cfg, envs.make(cfg.env))
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in range(1000, 1004)])
+  _, m = jax.jit(jax.vmap(algo.train))(keys)
+  best = np.asarray(m["eval_success"]).max(axis=1)
+  q = np.asarray(m["q_mean"])
+  assert np.all(best >= 0.8), best
+  assert q.max() <= 0.0 and q.min() >= -100.0, (q.min(), q.max())

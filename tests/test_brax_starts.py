@@ -61,12 +61,10 @@ def _wrap(cfg, env_name="point_mass_far", **kw):
   return brax_starts.wrap_env_fn(cfg, **kw)(envs.make(env_name), episode_length=T)
 
 
-def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_as_brax_own_wrapper_and_trains_alike():
+def test_ratio_0_with_brax_reset_rule_steps_and_trains_bit_exactly_as_brax_own_wrapper():
   """With Brax's reset rule (the first state again), ratio 0 and no buffer, the wrapped env is Brax's own:
-  30 steps of 8 envs with resets by time limit and by termination give the same states bit for bit. Brax's
-  PPO through either trains to the same parameters up to float rounding: the two programs differ (ours
-  carries the buffer bookkeeping), and XLA may fuse them differently, so the last bits of reductions such
-  as the observation normaliser's mean can differ (seen: 1e-9)."""
+  30 steps of 8 envs with resets by time limit and by termination give the same states bit for bit, and
+  Brax's PPO through either wrapper, same seed, ends at the same parameters and normaliser bit for bit."""
   env = envs.make("point_mass", start=(0.97, 0.0), start_noise=0.02)  # pushed right, it terminates in a few steps
   actions = jax.random.uniform(jax.random.PRNGKey(1), (30, 8, 2), minval=-1, maxval=1).at[:, :4, 0].set(1.0)
 
@@ -90,8 +88,9 @@ def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_as_brax_own_wrapper_and_
 
   _, theirs, _ = brax_ppo.train(env, **PPO_KW)
   _, ours, _ = brax_ppo.train(env, wrap_env_fn=brax_starts.wrap_env_fn(restarts.Config(), originals="first"), **PPO_KW)
+  assert jax.tree.structure(theirs) == jax.tree.structure(ours)
   for a, b in zip(jax.tree.leaves(theirs), jax.tree.leaves(ours)):
-    np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b), strict=True)
 
 
 def test_flat_starts_are_visited_states_cut_after_their_horizon_as_truncations():

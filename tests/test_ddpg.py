@@ -251,6 +251,7 @@ def test_layer_norm_setting_places_layer_norms():
     assert (count(a), count(c)) == (in_actor, in_critic), where
 
 
+@pytest.mark.slow  # two DDPG programs compile (~40 s): CI runs it (make test-all), make test does not
 def test_time_limit_terminal_cuts_the_bootstrap_at_truncations_and_bootstrap_does_not():
   """Replay `terminated` flags: every finished episode under `terminal`, only terminations under
   `bootstrap` (PointMass truncates at 50 steps and terminates when it leaves the arena)."""

@@ -112,6 +112,7 @@ def test_original_starts_are_fresh_draws(flat_slots):
   assert len(np.unique(np.round(starts[:, [0, 1, 4, 5]], 6), axis=0)) == len(starts)
 
 
+@pytest.mark.slow  # its own 64-env program compiles (~20 s): CI runs it (make test-all), make test does not
 def test_episodes_mode_share_of_buffered_restarts_converges_to_ratio():
   ratio = 0.3
   tr = _run(restarts.Config(buffer="flat", mode="episodes", horizon=1, min_fill=8), [ratio], steps=240, n_envs=64)

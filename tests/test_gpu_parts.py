@@ -5,7 +5,7 @@ the orbax stand-in, carrying a call's results into the next); the slow ones run 
 sizes (minutes each on 2 cores: `pytest -m heavy tests/test_gpu_parts.py`).
 """
 
-import importlib.util
+import importlib
 import json
 import os
 import subprocess
@@ -15,16 +15,17 @@ import tarfile
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-RUN = os.path.join(ROOT, "benchmarks", "gpu", "run.sh")
-SHIM = os.path.join(ROOT, "benchmarks", "gpu", "orbax_shim")
+GPU = os.path.join(ROOT, "benchmarks", "gpu")
+RUN = os.path.join(GPU, "run.sh")
+SHIM = os.path.join(GPU, "orbax_shim")
 SUMMARY_KEYS = {"part", "status", "dry", "wall_s", "started", "device", "result", "steps", "tgz", "log_tail"}
 
 
-def _parts():
-  spec = importlib.util.spec_from_file_location("gpu_parts", os.path.join(ROOT, "benchmarks", "gpu", "parts.py"))
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+def _gpu(name):
+  """The module benchmarks/gpu/<name>.py, imported as its scripts import each other (their folder on sys.path)."""
+  if GPU not in sys.path:
+    sys.path.append(GPU)
+  return importlib.import_module(name)
 
 
 def run_dry(tmp_path, *parts, timeout=1800, **env):
@@ -142,19 +143,19 @@ def _family(root, arm, chunks, seeds=(0, 1), extra=True):
 
 
 def test_tarball_leaves_out_checkpoints_cuts_metrics_when_large_and_carries_in(tmp_path):
-  parts = _parts()
+  tarballs = _gpu("tarballs")
   work = tmp_path / "work"
   _family(work, "fig3_thrower_ppo_baseline", 3)
   _family(work, "fig3_thrower_ppo_episodic", 1)
   (work / "fig3" / "jax_cache").mkdir()
   (work / "fig3" / "jax_cache" / "prog-1").write_bytes(b"c" * 100)
   tgz = tmp_path / "fig3.tgz"
-  info = parts.make_tgz(str(work / "fig3"), "fig3", str(tgz))
+  info = tarballs.make_tgz(str(work / "fig3"), "fig3", str(tgz))
   names = members(tgz)
   assert info["metrics_keys"] is None and info["cache_included"] is True
   assert "fig3/fig3_thrower_ppo_baseline/metrics.jsonl" in names and "fig3/jax_cache/prog-1" in names
   assert not [n for n in names if "/checkpoints" in n or "/tb" in n]
-  small = parts.make_tgz(str(work / "fig3"), "fig3", str(tmp_path / "small.tgz"), limit=2000)
+  small = tarballs.make_tgz(str(work / "fig3"), "fig3", str(tmp_path / "small.tgz"), limit=2000)
   assert small["metrics_keys"] is not None
   with tarfile.open(tmp_path / "small.tgz") as tar:
     row = json.loads(tar.extractfile("fig3/fig3_thrower_ppo_baseline/metrics.jsonl").readline())
@@ -166,18 +167,18 @@ def test_tarball_leaves_out_checkpoints_cuts_metrics_when_large_and_carries_in(t
   state = tmp_path / "state"
   state.mkdir()
   os.replace(tgz, state / "fig3.tgz")
-  taken = parts.carry_in(str(state), "fig3", str(cold))
+  taken = tarballs.carry_in(str(state), "fig3", str(cold))
   assert len(taken) == 1 and taken[0].startswith("fig3_thrower_ppo_baseline")
-  assert parts.last_chunk(str(cold / "fig3" / "fig3_thrower_ppo_baseline" / "metrics.jsonl")) == 3
+  assert tarballs.last_chunk(str(cold / "fig3" / "fig3_thrower_ppo_baseline" / "metrics.jsonl")) == 3
   assert not (cold / "fig3" / "fig3_thrower_ppo_episodic").exists()
   assert (cold / "fig3" / "jax_cache" / "prog-1").exists()
   # A warm machine keeps what it holds as far (its checkpoint too) and gains the complete arm.
   warm = tmp_path / "warm"
   _family(warm, "fig3_thrower_ppo_episodic", 2)
-  parts.carry_in(str(state), "fig3", str(warm))
-  assert parts.last_chunk(str(warm / "fig3" / "fig3_thrower_ppo_episodic" / "metrics.jsonl")) == 2
+  tarballs.carry_in(str(state), "fig3", str(warm))
+  assert tarballs.last_chunk(str(warm / "fig3" / "fig3_thrower_ppo_episodic" / "metrics.jsonl")) == 2
   assert (warm / "fig3" / "fig3_thrower_ppo_episodic" / "checkpoints" / "2").exists()
-  assert parts.last_chunk(str(warm / "fig3" / "fig3_thrower_ppo_baseline" / "metrics.jsonl")) == 3
+  assert tarballs.last_chunk(str(warm / "fig3" / "fig3_thrower_ppo_baseline" / "metrics.jsonl")) == 3
 
 
 def _arm(folder, seeds, chunks, num_chunks=3):
@@ -193,13 +194,13 @@ def _arm(folder, seeds, chunks, num_chunks=3):
 def test_figure_merges_seed_slices_taking_each_run_from_its_furthest_folder(tmp_path):
   """A whole-arm folder cut short (seeds 0, 1 at chunk 2) and two complete slices (SLICE=0:1, 1:2): each run
   comes from the folder where it got furthest, never spliced, and the arm counts as complete."""
-  parts = _parts()
+  driver = _gpu("driver")
   out = tmp_path / "fig3"
   arm = "fig3_thrower_ppo_baseline"
   _arm(out / arm, (0, 1), 2)
   _arm(out / "slices" / "s0-1" / arm, (0,), 3)
   _arm(out / "slices" / "s1-2" / arm, (1,), 3)
-  parts.draw("fig3", str(out), dry=True)
+  driver.draw("fig3", str(out), dry=True)
   summary = json.load(open(out / "figure" / "summary.json"))
   info = summary["arms"][arm]
   assert info["complete"] and info["runs"] == info["runs_expected"] == 2 and info["chunks"] == 3
@@ -211,7 +212,7 @@ def test_figure_merges_seed_slices_taking_each_run_from_its_furthest_folder(tmp_
 
 
 def test_pack_keeps_at_most_eight_files(tmp_path):
-  parts = _parts()
+  parts = _gpu("parts")
   for i in range(6):
     (tmp_path / f"p{i}.json").write_text("{}")
     (tmp_path / f"p{i}.tgz").write_bytes(b"t")

@@ -269,6 +269,7 @@ def test_time_limit_terminal_cuts_the_bootstrap_at_truncations_and_bootstrap_doe
   assert episodes_b == episodes and boot < episodes, counts  # truncations bootstrap
 
 
+@pytest.mark.slow  # a DDPG program of its own compiles (~18 s): CI runs it (make test-all), make test does not
 def test_gaussian_exploration_is_clipped_mean_plus_noise_and_uniform_in_warmup():
   """The rollout's actions: uniform in [-1, 1] during a `warmup_random` warm-up, then mu(s) + N(0, 0.2^2)
   clipped; the noise scale is not adapted."""

@@ -72,6 +72,7 @@ def test_registered_sizes_and_dtypes(fns):
   assert s.reward.shape == s.done.shape == (N,)
 
 
+@pytest.mark.slow  # 8,192 resets compile and run (~10 s): CI runs it (make test-all), make test does not
 def test_start_never_solved(env, fns):
   reset, _ = fns
   s = reset(jax.random.split(jax.random.PRNGKey(3), 8192))
@@ -84,6 +85,7 @@ def test_start_never_solved(env, fns):
   assert len(np.unique(goal, axis=0)) == 8192  # a fresh goal per reset
 
 
+@pytest.mark.slow  # the 8,192 resets of test_start_never_solved: CI runs it (make test-all), make test does not
 def test_goals_are_gripper_positions_of_joint_configurations_in_range(env, fns):
   reset, _ = fns
   keys = jax.random.split(jax.random.PRNGKey(11), 8192)  # the batch of test_start_never_solved: one compile

@@ -55,6 +55,7 @@ def test_sizes_and_dtypes(env, fns):
   assert s.info["goal"].shape == (N, 3)
 
 
+@pytest.mark.slow  # 4,096 resets compile and run (~15 s): CI runs it (make test-all), make test does not
 def test_start_is_never_solved_and_goal_on_table(env, fns):
   reset, _, _ = fns
   s = reset(jax.random.split(jax.random.PRNGKey(1), 4096))

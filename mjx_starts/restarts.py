@@ -17,7 +17,7 @@ flat-buffer start for `horizon` steps, an episodic-buffer start from episodic st
 h = T - t steps (paper 4.3.2). Every transition carries the true final observation of its episode
 (`next_obs`, taken before the reset) so agents bootstrap from it on truncation.
 
-**Start pools.** Starts are not made on the spot: the state keeps two pools of `pool_size` ready
+**Start pools** (`mjx_starts.pools`). Starts are not made on the spot: the state keeps two pools of `pool_size` ready
 starts, one of fresh `env.reset` draws and one of restored buffer samples. A done env takes the next
 unused row of its pool; after each step `refresh` rows of each pool are redrawn, round-robin, so
 every row is renewed at least every `pool_size / refresh` steps. An auto-reset thus costs a gather and
@@ -26,7 +26,7 @@ keeps restarts below the cost of an env step. Original starts are fresh draws, n
 state forever"; a pool row is reused before it is renewed only when more than `refresh` envs per step
 take from one pool on average, and a buffered start may be up to `pool_size / refresh` steps stale
 with respect to the buffer. Rows of the buffered pool drawn before the buffer was ready hold original
-starts and are marked so (`Pool.buffered`): buffer slots take only marked rows (reusing them while
+starts and are marked so (`pools.Pool.buffered`): buffer slots take only marked rows (reusing them while
 few are, as sampling with replacement would), and only at the step the buffer becomes ready, before
 any row is marked, do they restart as original starts (horizon T, t = 0, `from_buffer` False). So
 every start flagged `from_buffer` is a restored buffered state with its own horizon and t.
@@ -55,7 +55,8 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import buffers, schema, snapshot, sum_tree
+from mjx_starts import buffers, pools, schema, snapshot, sum_tree
+from mjx_starts.pools import Origin, Pool  # noqa: F401  (part of this module's API: State's fields)
 
 BUFFERS = ("none", "flat", "episodic")
 MODES = ("slots", "episodes")
@@ -128,39 +129,6 @@ class Config:
 
   def __post_init__(self):
     schema.check(self, "starts")
-
-
-@chex.dataclass(frozen=True)
-class Origin:
-  """Where an episode started: the episodic buffer's class/trajectory/step/version of its buffered
-  state, or the flat buffer's slot `index` and the buffer's `writes` when it was sampled (`sampled_at`);
-  -1 where they do not apply (t0 and sampled_at: 0)."""
-
-  class_id: jax.Array
-  traj_id: jax.Array
-  t0: jax.Array
-  version: jax.Array
-  index: jax.Array
-  sampled_at: jax.Array
-
-  @staticmethod
-  def original(shape) -> "Origin":
-    m, z = -jnp.ones(shape, jnp.int32), jnp.zeros(shape, jnp.int32)
-    return Origin(class_id=m, traj_id=m, t0=z, version=m, index=m, sampled_at=z)
-
-
-@chex.dataclass(frozen=True)
-class Pool:
-  """`pool_size` ready starts: env states with their episodic step, horizon, origin and whether each
-  is a restored buffered state (False: an original start)."""
-
-  env: Any
-  t: jax.Array
-  horizon: jax.Array
-  origin: Origin
-  buffered: jax.Array  # [pool_size] bool
-  cursor: jax.Array  # next unused row (mod pool_size)
-  fill: jax.Array  # next row to redraw (mod pool_size), round-robin
 
 
 @chex.dataclass(frozen=True)
@@ -245,15 +213,7 @@ class Restarter:
     keeps only the bookkeeping here; `n` is then `num_envs`."""
     n, p = self.num_envs, self.pool_size
     pool_env = self._reset(pool_key, p)
-    pool = Pool(
-      env=pool_env,
-      t=jnp.zeros(p, jnp.int32),
-      horizon=jnp.full(p, self.T, jnp.int32),
-      origin=Origin.original(p),
-      buffered=jnp.zeros(p, bool),
-      cursor=jnp.zeros((), jnp.int32),
-      fill=jnp.zeros((), jnp.int32),
-    )
+    pool = pools.originals(pool_env, self.T)
     traj = None
     if self.cfg.buffer == "episodic":
       snap = snapshot.take(self.env, pool_env if env_state is None else env_state)
@@ -291,31 +251,6 @@ class Restarter:
       return jnp.arange(self.num_envs) < jnp.round(ratio * self.num_envs)
     return jax.random.uniform(key, (self.num_envs,)) < ratio
 
-  def _take(self, pool: Pool, mask, buffered_only: bool = False):
-    """Rows for the envs in `mask`, taken in order from the pool's cursor; returns (rows, pool).
-
-    With `buffered_only`, rows that hold no buffered state are skipped (the marked rows are taken in
-    cursor order, cyclically); the rows' `buffered` flag is False for all only when no row is marked.
-    Once every row is marked, both ways take the same rows.
-    """
-    rank = jnp.cumsum(mask) - 1
-    p = self.pool_size
-    if buffered_only:
-      candidates = (pool.cursor + jnp.arange(p)) % p
-      marked = jnp.cumsum(pool.buffered[candidates])
-      count = marked[-1]
-      pos = jnp.searchsorted(marked, rank % jnp.maximum(count, 1) + 1)  # the (rank+1)-th marked candidate
-      rows = candidates[jnp.minimum(pos, p - 1)]
-    else:
-      rows = (pool.cursor + rank) % p
-    picked = jax.tree.map(lambda x: x[rows], (pool.env, pool.t, pool.horizon, pool.origin, pool.buffered))
-    return picked, pool.replace(cursor=(pool.cursor + jnp.sum(mask)) % p)
-
-  def _refresh_rows(self, pool: Pool):
-    """The rows redrawn this step and the pool with its fill pointer advanced."""
-    rows = (pool.fill + jnp.arange(self.refresh)) % self.pool_size
-    return rows, pool.replace(fill=(pool.fill + self.refresh) % self.pool_size)
-
   def _sample_buffered(self, key, buffer_state, template):
     """`refresh` starts restored from buffer samples into `template` (fresh original starts)."""
     k = self.refresh
@@ -341,15 +276,10 @@ class Restarter:
   def _refill(self, key, state: State, buffer_state, train_steps):
     """Redraw the next `refresh` rows of both pools."""
     k_orig, k_buf = jax.random.split(key)
-    fresh = self._reset(k_orig, self.refresh)
-    rows, p = self._refresh_rows(state.originals)
-    zeros = jnp.zeros(self.refresh, jnp.int32)
-    originals = p.replace(
-      env=jax.tree.map(lambda a, b: a.at[rows].set(b), p.env, fresh),
-      t=p.t.at[rows].set(zeros),
-      horizon=p.horizon.at[rows].set(self.T),
-      origin=jax.tree.map(lambda a, b: a.at[rows].set(b), p.origin, Origin.original(self.refresh)),
-    )
+    k = self.refresh
+    fresh = self._reset(k_orig, k)
+    zeros, full_T = jnp.zeros(k, jnp.int32), jnp.full(k, self.T, jnp.int32)
+    originals = pools.redraw(state.originals, fresh, zeros, full_T, Origin.original(k))
     if self.cfg.buffer == "none":
       return originals, state.buffered
     restored, t, horizon, origin = self._sample_buffered(k_buf, buffer_state, fresh)
@@ -358,14 +288,9 @@ class Restarter:
     new = jax.tree.map(
       lambda r, f: jnp.where(_bcast(ready, r), r, f),
       (restored, t, horizon, origin),
-      (fresh, zeros, jnp.full(self.refresh, self.T, jnp.int32), Origin.original(self.refresh)),
+      (fresh, zeros, full_T, Origin.original(k)),
     )
-    new = new + (jnp.broadcast_to(ready, (self.refresh,)),)
-    rows, b = self._refresh_rows(state.buffered)
-    env, t, horizon, origin, buffered = jax.tree.map(
-      lambda a, v: a.at[rows].set(v), (b.env, b.t, b.horizon, b.origin, b.buffered), new
-    )
-    return originals, b.replace(env=env, t=t, horizon=horizon, origin=origin, buffered=buffered)
+    return originals, pools.redraw(state.buffered, *new, jnp.broadcast_to(ready, (k,)))
 
   # ----------------------------------------------------------------------------------------------
   def step(self, state: State, action, buffer_state=None, ratio=0.0, train_steps=0):
@@ -452,10 +377,10 @@ class Restarter:
     k_slots, k_refill, k_next = jax.random.split(state.key, 3)
     ready = self.buffer_ready(buffer_state, train_steps)
     want_buf = done & self.buffer_slots(k_slots, ratio) & ready
-    (b_env, b_t, b_h, b_origin, b_real), buffered = self._take(state.buffered, want_buf, buffered_only=True)
+    (b_env, b_t, b_h, b_origin, b_real), buffered = pools.take(state.buffered, want_buf, buffered_only=True)
     take_buf = want_buf & b_real
     take_orig = done & ~take_buf
-    (o_env, o_t, o_h, o_origin, _), originals = self._take(state.originals, take_orig)
+    (o_env, o_t, o_h, o_origin, _), originals = pools.take(state.originals, take_orig)
     starts = Starts(
       env=merge(take_buf, b_env, o_env),
       t=jnp.where(take_buf, b_t, o_t),

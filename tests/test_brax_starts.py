@@ -94,7 +94,8 @@ def test_ratio_0_with_brax_reset_rule_steps_and_trains_bit_exactly_as_brax_own_w
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b), strict=True)
 
 
-@pytest.mark.slow  # a wrapped scan of its own compiles (~20 s); tests/test_restarts.py covers the restart in make test: CI runs it (make test-all), make test does not
+# A wrapped scan of its own compiles (~20 s): CI runs it (make test-all); make test covers the restart in test_restarts.
+@pytest.mark.slow
 def test_flat_starts_are_visited_states_cut_after_their_horizon_as_truncations():
   cfg = restarts.Config(buffer="flat", ratio=0.5, horizon=2, capacity=64)
   first, states = _scan(_wrap(cfg), 40)
@@ -118,7 +119,8 @@ def test_flat_starts_are_visited_states_cut_after_their_horizon_as_truncations()
     assert obs[i + 1, j].tobytes() in before
 
 
-@pytest.mark.slow  # a wrapped scan of its own compiles (~20 s); tests/test_restarts.py covers h = T - t in make test: CI runs it (make test-all), make test does not
+# A wrapped scan of its own compiles (~20 s): CI runs it (make test-all); make test covers h = T - t in test_restarts.
+@pytest.mark.slow
 def test_episodic_starts_run_for_h_equals_T_minus_t():
   cfg = restarts.Config(buffer="episodic", ratio=0.5, num_main=4, num_sub=2)
   _, states = _scan(_wrap(cfg), 48)

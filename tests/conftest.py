@@ -39,18 +39,18 @@ def xla_opt_level() -> str:
 
 # The heaviest files first, so that pytest-xdist's `--dist loadfile`, which hands out files in collection
 # order, does not end with one worker on a long file while the other idles. The weights: seconds summed over
-# a file's quick tests in `make test` on the busy 2-core host (2026-12-18, load ~7, so only their order
-# matters; test_brax_starts.py placed by its size). Files not named keep their order, after these.
+# a file's quick tests in `make test` on the 2-core host (2026-12-18, under load, so only their order
+# matters), after the slow moves of that day. Files not named keep their order, after these.
 HEAVY_FIRST = (
-  "test_restarts.py",  # 198
-  "test_ddpg.py",  # 150
-  "test_brax_starts.py",
-  "test_thrower.py",  # ~90
-  "test_fetch_reach_joints.py",  # ~80
-  "test_loop.py",  # 70
-  "test_buffers.py",  # 68
-  "test_fetch_reach.py",  # ~65
-  "test_sum_tree.py",  # 26
+  "test_brax_starts.py",  # ~95 (its bit-exact test alone ~60)
+  "test_restarts.py",  # ~70
+  "test_ddpg.py",  # ~40
+  "test_fetch_reach.py",  # ~32
+  "test_buffers.py",  # ~31
+  "test_thrower.py",  # ~27
+  "test_loop.py",  # ~27
+  "test_fetch_reach_joints.py",  # ~25
+  "test_sum_tree.py",  # ~12
 )
 
 

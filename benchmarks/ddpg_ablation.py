@@ -62,10 +62,13 @@ VARIANTS = {
   + ("ddpg.kernel_init=fan_in_uniform", "ddpg.critic_action_layer=0", "ddpg.action_l2=1.0"),
   "paper_config": (),  # the config as committed
 }
-# Target clipping and TD3 (#31), on the 2026-12-17 defaults (SB3-style DDPG, `paper_config` then).
-TD3_OFF = ddpg.TD3_OFF
+# Target clipping and TD3 (#31), on the 2026-12-17 defaults (SB3-style DDPG, `paper_config` then); each of
+# these names where the action enters the critic (the YAML's default moved from 1 to 0 on 2026-12-18).
+LAYER1 = ("ddpg.critic_action_layer=1",)  # the action at the critic's second layer (paper 5.1)
+INPUT = ("ddpg.critic_action_layer=0",)  # the action at the critic's input, with the observation (SB3)
+TD3_OFF = ddpg.TD3_OFF + LAYER1
 CLIP = ("ddpg.clip_target=reward_range", "ddpg.reward_range=[-1, 0]")
-TD3 = ("ddpg.twin_critics=true", "ddpg.target_noise=0.2", "ddpg.target_noise_clip=0.5", "ddpg.policy_delay=2")
+TD3 = ("ddpg.twin_critics=true", "ddpg.target_noise=0.2", "ddpg.target_noise_clip=0.5", "ddpg.policy_delay=2") + LAYER1
 FINE = ("ddpg.steps_per_update=10", "ddpg.updates_per_step=50")  # 100 env steps, 50 gradient steps (SB3's cycle)
 VARIANTS.update(
   {
@@ -76,7 +79,12 @@ VARIANTS.update(
     "td3_clip_fine": TD3 + CLIP + FINE,
     "td3_clip_warmup5k": TD3 + CLIP + ("ddpg.warmup_steps=5000",),
     "td3_clip_noise03": TD3 + CLIP + ("ddpg.action_noise_std=0.3",),
-    "clip_twin": ("ddpg.twin_critics=true", "ddpg.target_noise=0", "ddpg.policy_delay=1") + CLIP,
+    "clip_twin": ("ddpg.twin_critics=true", "ddpg.target_noise=0", "ddpg.policy_delay=1") + CLIP + LAYER1,
+    # What SB3's TD3 does differently at the same replay ratio: no action penalty in the actor's loss, the
+    # action at the critic's input. `td3_clip_action_at_input` is the Figure 2 config since 2026-12-18.
+    "td3_clip_no_l2": TD3 + CLIP + ("ddpg.action_l2=0",),
+    "td3_clip_action_at_input": TD3 + CLIP + INPUT,
+    "td3_clip_sb3_nets": TD3 + CLIP + INPUT + ("ddpg.action_l2=0",),
   }
 )
 

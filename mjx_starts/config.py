@@ -116,7 +116,9 @@ class DDPG:
   TD3's three changes are on by default (twin critics, target smoothing 0.2 clipped to 0.5, the actor and
   targets stepping every 2nd gradient step; `mjx_starts.ddpg.TD3_OFF` turns them off), and with a
   reward range given, ``clip_target: reward_range`` keeps the critic's targets within what the rewards
-  allow (the FetchReach configs: [-1, 0], so [-100, 0]): docs/ddpg.md measures them on fresh seeds.
+  allow (the FetchReach configs: [-1, 0], so [-100, 0]): docs/ddpg.md measures them on fresh seeds. The
+  FetchReach configs of Figure 2 also put the action at the critic's input (``critic_action_layer: 0``,
+  SB3's critic; faster to 90 % there than at the second layer, docs/ddpg.md); the default stays 1 (paper 5.1).
   """
 
   num_envs: int = field(1, low=1)

@@ -101,8 +101,9 @@ class DDPG(NamedTuple):
 TD3_OFF = ("ddpg.twin_critics=false", "ddpg.target_noise=0", "ddpg.policy_delay=1", "ddpg.clip_target=none")
 
 # The DDPG before the SB3-style defaults (adaptive parameter noise on a layer-normed, orthogonally
-# initialised actor, no warm-up, no action penalty), as config overrides: `config.load(path, overrides +
-# PARAM_NOISE_OVERRIDES)`. The tests pin it bit for bit and the ablation starts from it.
+# initialised actor, no warm-up, no action penalty, the action at the critic's second layer), as config
+# overrides: `config.load(path, overrides + PARAM_NOISE_OVERRIDES)`. The tests pin it bit for bit and the
+# ablation starts from it.
 PARAM_NOISE_OVERRIDES = (
   "ddpg.exploration=param",
   "ddpg.warmup_random=false",
@@ -110,6 +111,7 @@ PARAM_NOISE_OVERRIDES = (
   "ddpg.kernel_init=orthogonal",
   "ddpg.action_l2=0",
   "ddpg.obs_clip=10",
+  "ddpg.critic_action_layer=1",
 ) + TD3_OFF
 
 

@@ -304,7 +304,8 @@ def test_fetch_reach_learns_with_the_paper_config_and_not_with_the_earlier_param
   path = os.path.join(os.path.dirname(__file__), "..", "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")
   keys = jnp.stack([jax.random.PRNGKey(1), jax.random.PRNGKey(2)])
   best = {}
-  for name, extra in (("paper", ddpg.TD3_OFF), ("earlier", PARAM_NOISE)):
+  paper = ddpg.TD3_OFF + ("ddpg.critic_action_layer=1",)  # as measured: the action at the critic's second layer
+  for name, extra in (("paper", paper), ("earlier", PARAM_NOISE)):
     cfg = config.load(path, ("total_steps=24000", "eval.episodes=10") + extra)
     algo = ddpg.make(cfg, envs.make(cfg.env))
     _, m = jax.jit(jax.vmap(algo.train))(keys)
@@ -454,10 +455,11 @@ def test_bad_td3_and_clipping_settings_name_the_field(overrides, message):
 
 @pytest.mark.slow  # end-to-end on FetchReach (4 seeds x 24k steps): CI runs it (make test-all), make test does not
 def test_fetch_reach_defaults_learn_on_every_seed_with_values_in_the_reward_range():
-  """The Figure 2 DDPG config (TD3's three changes, targets clipped to [-100, 0]) on 4 of the tuning seeds
-  (1000-1003): every seed reaches >= 80 % greedy success within 24k steps (1.0 in each, measured in the
-  10-seed tuning run, docs/ddpg.md), and the replay-batch Q of every chunk stays within [-100, 0] (the
-  DDPG before, without the clip or TD3, drifted to Q of +10 to +29 on the seeds that learned: issue 31)."""
+  """The Figure 2 DDPG config (TD3's three changes, targets clipped to [-100, 0], the action at the critic's
+  input) on 4 of the tuning seeds (1000-1003): every seed reaches >= 80 % greedy success within 24k steps
+  (these seeds were at 90 % by 8k-16k in the 10-seed tuning run, docs/ddpg.md), and the replay-batch Q of
+  every chunk stays within [-100, 0] (the DDPG before, without the clip or TD3, drifted to Q of +10 to +29 on
+  the seeds that learned: issue 31)."""
   import os
 
   path = os.path.join(os.path.dirname(__file__), "..", "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")

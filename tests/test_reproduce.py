@@ -59,7 +59,7 @@ def test_paper_settings():
     "gaussian",
     True,
     "fan_in_uniform",
-    1,
+    0,
     1.0,
   )
   assert config.load(os.path.join(PAPER, "fig2_fetch_reach_ppo_baseline.yaml")).starts.buffer == "none"

@@ -11,6 +11,7 @@ state).
     python benchmarks/env_speed.py --envs thrower --steps 200
     python benchmarks/env_speed.py --rates                  # random/zero-policy success rates, no timing
     python benchmarks/env_speed.py --rates --envs fetch_reach_joints
+    python benchmarks/env_speed.py --rates --envs dial --json rates.json   # every setting of envs.DIAL
 
 Time per call of ``--steps`` steps: the median of ``--repeats`` calls after a warm-up call that
 compiles (``mjx_starts.timing.median_seconds``).
@@ -19,6 +20,7 @@ compiles (``mjx_starts.timing.median_seconds``).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
@@ -89,10 +91,12 @@ def brax_substeps(env) -> int:
   return int(getattr(env, "_n_frames", getattr(env, "n_substeps", 1)))
 
 
-def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
+def success_rates(names, num_episodes: int, chunk: int = 512, policies=("random", "zero")) -> dict:
   """Random- and zero-policy episode success rates (FetchReach, FetchReachJoints: success at the last
   of 50 steps, and the share of episodes that touch the goal region at any step; Thrower: a goal hit
-  within 100 steps)."""
+  within 100 steps), printed and returned as ``{name: {policy: {"episodes", "end", "touch"}}}`` (shares;
+  Thrower has no "touch")."""
+  out = {}
   for name in names:
     env = make_env(name)
     T = env.episode_length
@@ -112,15 +116,28 @@ def success_rates(names, num_episodes: int, chunk: int = 512) -> None:
       success = hits.sum() if name.startswith("thrower") else s.metrics["success"].sum()
       return success, jnp.sum(hits > 0)
 
+    out[name] = {}
     for policy, scale in (("random", 1.0), ("zero", 0.0)):
+      if policy not in policies:
+        continue
       n_chunks = max(1, num_episodes // chunk)
       counts = [run(jax.random.PRNGKey(1000 + c), scale) for c in range(n_chunks)]
       total, touched = (sum(float(c[i]) for c in counts) for i in (0, 1))
       n = n_chunks * chunk
+      out[name][policy] = {"episodes": n, "end": total / n}
       line = f"{name:18s} {policy:6s} policy: {total:.0f}/{n} episodes succeed ({total / n:.3%})"
       if not name.startswith("thrower"):  # the goal region reached at any step, not only at the last
         line += f"; {touched:.0f}/{n} touch the goal ({touched / n:.1%})"
+        out[name][policy]["touch"] = touched / n
       print(line, flush=True)
+  return out
+
+
+def env_names(spec: str) -> list:
+  """Comma-separated env names; ``dial`` stands for every setting of ``envs.DIAL``, in its order."""
+  import envs
+
+  return [n for part in spec.split(",") for n in (envs.DIAL_NAMES if part == "dial" else (part,))]
 
 
 def main(argv=None) -> int:
@@ -132,14 +149,18 @@ def main(argv=None) -> int:
   p.add_argument("--no-native", action="store_true")
   p.add_argument("--rates", action="store_true", help="print random/zero-policy success rates and exit")
   p.add_argument("--episodes", type=int, default=4096, help="episodes per policy for --rates")
+  p.add_argument("--json", default=None, help="with --rates: also write the rates to this JSON file")
   args = p.parse_args(argv)
 
   if args.rates:
-    success_rates([n for n in args.envs.split(",") if n != "halfcheetah"], args.episodes)
+    rates = success_rates([n for n in env_names(args.envs) if n != "halfcheetah"], args.episodes)
+    if args.json:
+      with open(args.json, "w") as f:
+        json.dump(rates, f, indent=1)
     return 0
 
   counts = [int(c) for c in args.num_envs.split(",")]
-  names = args.envs.split(",")
+  names = env_names(args.envs)
   dev = jax.devices()[0]
   print(
     f"# jax {jax.__version__} on {dev.platform} ({dev.device_kind}), mujoco {mujoco.__version__}, "

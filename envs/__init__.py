@@ -46,6 +46,33 @@ _REGISTRY = {
   # the goal further from the cup and Gym's torque cost: random hits 7x rarer (envs/thrower.py, "Variants")
   "thrower_hard": ("envs.thrower", "Thrower", 100, {"goal_center": (0.55, -0.10), "ctrl_cost": 2e-3}),
 }
+# The difficulty dial (docs/dial.md): per base env, settings in declared order of difficulty, from the most to
+# the least frequent goal touches of a uniform-random policy (`python benchmarks/env_speed.py --rates --envs
+# dial`). Each is a registry name: the base env's entry with these constructor kwargs on top. Every setting
+# keeps the base env's no-solved-start rule (tests/test_dial.py).
+DIAL = {
+  # FetchReach's goal radius `distance_threshold` (m; the name says mm), goals as the paper's (target_range 0.15)
+  "fetch_reach": {
+    "fetch_reach_r050": {"distance_threshold": 0.05},
+    "fetch_reach_r030": {"distance_threshold": 0.03},
+    "fetch_reach_r015": {"distance_threshold": 0.015},
+    "fetch_reach_r007": {"distance_threshold": 0.007},
+  },
+  # the demo's start-to-goal distance (the name says hundredths; point_mass_far itself is 0.9): the goal at
+  # (-0.8 + d, 0), the start box's centre at (-0.8, 0), goal radius 0.1
+  "point_mass_far": {
+    "point_mass_far_d22": {"goal": (-0.58, 0.0)},
+    "point_mass_far_d30": {"goal": (-0.5, 0.0)},
+    "point_mass_far_d40": {"goal": (-0.4, 0.0)},
+    "point_mass_far_d50": {"goal": (-0.3, 0.0)},
+  },
+}
+for _base, _settings in DIAL.items():
+  _module, _cls, _length, _defaults = _REGISTRY[_base]
+  for _name, _kwargs in _settings.items():
+    _REGISTRY[_name] = (_module, _cls, _length, {**_defaults, **_kwargs})
+DIAL_NAMES = tuple(name for settings in DIAL.values() for name in settings)
+
 _BRAX = {
   "halfcheetah": 1000,
   "walker2d": 1000,

@@ -1,0 +1,465 @@
+"""The difficulty dial: how much a start buffer gains against how rare the goal is (docs/dial.md).
+
+  python benchmarks/dial.py                                   # the whole dial: every setting of envs.DIAL
+  python benchmarks/dial.py --settings fetch_reach_r030 --seeds 6 --budget ppo=200000,ddpg=50000
+  python benchmarks/dial.py --smoke                           # tiny: one setting per env, 2 seeds, 2-4 chunks
+  python benchmarks/dial.py --report-only                     # table, JSON and figure from what has run
+
+For each setting (a registry name of `envs.DIAL`) five arms train at a fixed budget, each arm one vmapped
+program over its seeds through `mjx_starts.runner` (the trainer `train.py` and `reproduce` run):
+
+- PPO baseline, PPO episodic 40 %, PPO flat TD-prioritized 40 %;
+- DDPG (today's defaults: TD3's changes and the target clip) baseline, DDPG episodic 60 %.
+
+The arms' hyperparameters are the shipped ones: FetchReach's PPO and DDPG are Figure 2's configs
+(`configs/paper/fig2_fetch_reach_*`), PointMass's PPO is the demo's (`configs/default.yaml`) and its DDPG
+Figure 2's DDPG; the episodic buffer is Figure 2's (100 classes of 10, buffered starts after 10,000
+steps), the flat one the demo's (horizon 25, 4,096 states, every 4th visited state, TD-prioritized).
+Every arm evaluates greedily (PPO: the mean action; Figure 2's PPO configs sample, so the dial sets
+``ppo.deterministic_eval: true``), from the original starts only.
+
+Per arm it reports steps to 90 % greedy success (each seed's first evaluation at >= 90 %, a seed that
+never gets there counted at its last evaluation: a censored mean, ± standard error), the seeds reaching
+90 %, and the AUC (each seed's mean success over its evaluations), from `mjx_starts.reproduce.summarize`;
+per buffer arm its gain: the baseline's steps to 90 % over the buffer arm's, and the seeds learned (the
+buffer arm's seeds at 90 % minus the baseline's). The random touch rate of each setting (the share of
+4,096 uniform-random episodes that are ever within the goal radius: `benchmarks/env_speed.py --rates`)
+goes to `<out>/rates.json`; the table to `<out>/dial.md`, everything to `<out>/dial.json`, and the
+figure, gain and seeds learned against the touch rate, to `<out>/dial.png`.
+
+Resumable: each (setting, arm) trains in `<out>/<setting>/<arm>/` with checkpoints every
+`--checkpoint-every` evaluations, and when it is done its summary goes to `<out>/<setting>/<arm>.json`.
+Rerunning the same command skips finished arms and continues an unfinished one from its last checkpoint;
+a larger budget continues the arms from where they stopped; other seeds or settings start the arm afresh.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import shutil
+import sys
+import time
+import warnings
+from typing import Optional
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from mjx_starts import runtime  # noqa: E402
+
+runtime.configure()  # XLA:CPU flags before JAX starts
+
+import yaml  # noqa: E402
+
+import envs  # noqa: E402
+from mjx_starts import config as config_lib, plots, reproduce  # noqa: E402
+
+LEVEL = reproduce.TARGET  # 90 % greedy success
+BUDGET = {"ppo": 200_000, "ddpg": 50_000}
+SEEDS = 6  # even: the sweep splits over a 2-core CPU's two host devices
+FIRST_SEED = 3000  # seeds not used for tuning anything (the DDPG was tuned on 1000-1009)
+
+# The agents' base configs per env family (a key of envs.DIAL), with what the dial changes in them.
+BASES = {
+  "fetch_reach": {
+    "ppo": ("configs/paper/fig2_fetch_reach_ppo_baseline.yaml", ("ppo.deterministic_eval=true",)),
+    "ddpg": ("configs/paper/fig2_fetch_reach_ddpg_baseline.yaml", ()),
+  },
+  "point_mass_far": {
+    "ppo": ("configs/default.yaml", ("eval={every: 9600, episodes: 16}",)),
+    "ddpg": ("configs/paper/fig2_fetch_reach_ddpg_baseline.yaml", ()),
+  },
+}
+EPISODIC = "starts={buffer: episodic, num_main: 100, num_sub: 10, start_after: 10000}"
+FLAT_TD = "starts={buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Arm:
+  name: str  # its folder and file name within a setting
+  agent: str
+  label: str
+  overrides: tuple
+  ratio: float
+
+
+ARMS = (
+  Arm("ppo_baseline", "ppo", "PPO baseline", ("starts={buffer: none}", "ratios=null"), 0.0),
+  Arm("ppo_episodic_40", "ppo", "PPO episodic 40 %", (EPISODIC, "ratios=[0.4]"), 0.4),
+  Arm("ppo_flat_td_40", "ppo", "PPO flat TD 40 %", (FLAT_TD, "ratios=[0.4]"), 0.4),
+  Arm("ddpg_baseline", "ddpg", "DDPG baseline", ("starts={buffer: none}", "ratios=null"), 0.0),
+  Arm("ddpg_episodic_60", "ddpg", "DDPG episodic 60 %", (EPISODIC, "ratios=[0.6]"), 0.6),
+)
+ARM = {a.name: a for a in ARMS}
+
+
+def family(setting: str) -> str:
+  """The base env (a key of `envs.DIAL`) that `setting` belongs to."""
+  for base, settings in envs.DIAL.items():
+    if setting in settings:
+      return base
+  raise ValueError(f"setting: got {setting!r}; allowed: {', '.join(envs.DIAL_NAMES)}")
+
+
+def arm_config(setting: str, arm: Arm, budget: int, seeds: int, first_seed: int, checkpoint_every: int):
+  """The run config of `arm` at `setting`: its agent's base config with the arm's start buffer."""
+  path, base_overrides = BASES[family(setting)][arm.agent]
+  overrides = (
+    *base_overrides,
+    *arm.overrides,
+    f"name={arm.name}",
+    f"env={setting}",
+    f"total_steps={budget}",
+    f"num_seeds={seeds}",
+    f"seed={first_seed}",
+    f"checkpoint_every={checkpoint_every}",
+  )
+  return config_lib.load(os.path.join(ROOT, path), overrides)
+
+
+# --- the numbers ----------------------------------------------------------------------------------
+def arm_stats(rows: list[dict]) -> dict:
+  """Steps to 90 % per seed (censored mean ± SE, seeds reaching it) and AUC of one arm's metrics rows."""
+  (ratio, s), *more = reproduce.summarize(rows, "eval_success").items()
+  if more:
+    raise ValueError(f"an arm runs one ratio; got {[ratio] + [r for r, _ in more]}")
+  return {
+    "seeds": s["seeds"],
+    "reached": s["seed_target_n"],
+    "steps_to_90": s["seed_target"],
+    "steps_to_90_se": s["seed_target_se"],
+    "auc": s["auc"],
+    "auc_se": s["auc_se"],
+    "final": s["final"],
+    "last_step": int(max(r["steps"] for r in rows)),
+  }
+
+
+def gain(baseline: dict, buffered: dict) -> dict:
+  """The buffer arm's gain over its baseline (both `arm_stats`): ``gain`` = baseline steps to 90 % over
+  the buffer arm's (None when no seed of either reaches 90 %: both sit at the budget), ``censored`` when
+  a seed of either arm never reached it (then the gain is a censored ratio: a lower bound when only the
+  baseline is censored), and ``seeds_learned`` = the buffer arm's seeds at 90 % minus the baseline's."""
+  learned = buffered["reached"] - baseline["reached"]
+  censored = baseline["reached"] < baseline["seeds"] or buffered["reached"] < buffered["seeds"]
+  if baseline["reached"] == 0 and buffered["reached"] == 0:
+    return {"gain": None, "censored": True, "seeds_learned": learned}
+  return {"gain": baseline["steps_to_90"] / buffered["steps_to_90"], "censored": censored, "seeds_learned": learned}
+
+
+def gains(results: dict) -> dict:
+  """{setting: {buffer arm: `gain`}} for every buffer arm whose baseline has run too."""
+  out = {}
+  for setting, arms in results.items():
+    for name, stats in arms.items():
+      base = f"{ARM[name].agent}_baseline"
+      if ARM[name].ratio > 0 and base in arms:
+        out.setdefault(setting, {})[name] = gain(arms[base]["stats"], stats["stats"])
+  return out
+
+
+def fmt_steps(v: float) -> str:
+  return f"{v / 1000:.1f}k"
+
+
+def table(results: dict, rates: dict) -> str:
+  """The dial's Markdown table: one row per (setting, arm), settings in the dial's order."""
+  g = gains(results)
+  lines = [
+    "| setting | random touch rate | arm | seeds at 90 % | steps to 90 % (censored mean ± SE) | AUC | gain | "
+    "seeds learned | wall-clock |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+  ]
+  for setting in sorted(results, key=order):
+    rate = rates.get(setting, {}).get("random", {}).get("touch")
+    for arm in ARMS:
+      if arm.name not in results[setting]:
+        continue
+      r = results[setting][arm.name]
+      s = r["stats"]
+      cell = g.get(setting, {}).get(arm.name)
+      if cell is None:
+        shown_gain, shown_learned = "–", "–"
+      else:
+        shown_gain = (
+          "none learned" if cell["gain"] is None else f"{cell['gain']:.2f}" + (" (c)" if cell["censored"] else "")
+        )
+        shown_learned = f"{cell['seeds_learned']:+d}"
+      lines.append(
+        f"| {setting} | {'–' if rate is None else f'{rate:.2%}'} | {arm.label} | {s['reached']}/{s['seeds']} | "
+        f"{fmt_steps(s['steps_to_90'])} ± {fmt_steps(s['steps_to_90_se'])} | {s['auc']:.3f} ± {s['auc_se']:.3f} | "
+        f"{shown_gain} | {shown_learned} | {r['wall_s']:.0f} s |"
+      )
+  return "\n".join(lines) + "\n"
+
+
+def order(setting: str) -> int:
+  return envs.DIAL_NAMES.index(setting)
+
+
+# --- running ----------------------------------------------------------------------------------------
+def _same_but_budget(folder: str, cfg) -> Optional[bool]:
+  """Whether the run in `folder` had `cfg`'s config up to a budget no larger (None: no run there)."""
+  path = os.path.join(folder, "config.yaml")
+  if not os.path.exists(path):
+    return None
+  with open(path) as f:
+    ran = yaml.safe_load(f)
+  want = yaml.safe_load(yaml.safe_dump(config_lib.to_dict(cfg), sort_keys=False))  # as the runner wrote it
+  return ran["total_steps"] <= want["total_steps"] and {**ran, "total_steps": 0} == {**want, "total_steps": 0}
+
+
+def run_arm(out: str, setting: str, arm: Arm, budget: int, seeds: int, first_seed: int, checkpoint_every: int) -> dict:
+  """Train `arm` at `setting` (or continue it) and write its summary to `<out>/<setting>/<arm>.json`."""
+  import jax
+
+  from mjx_starts import runner
+
+  cfg = arm_config(setting, arm, budget, seeds, first_seed, checkpoint_every)
+  setting_dir = os.path.join(out, setting)
+  folder = os.path.join(setting_dir, arm.name)
+  record_path = os.path.join(setting_dir, f"{arm.name}.json")
+  record = _read_json(record_path)
+  want = {"budget": budget, "seeds": seeds, "first_seed": first_seed}
+  if record and all(record.get(k) == v for k, v in want.items()):
+    print(f"{setting} {arm.name}: done, skipped", flush=True)
+    return record
+  same = _same_but_budget(folder, cfg)
+  if same is False:
+    print(f"{setting} {arm.name}: ran with other settings before; starting afresh", flush=True)
+    shutil.rmtree(folder)
+  resume = same is True
+  spent = record.get("wall_s", 0.0) if resume else 0.0
+  with warnings.catch_warnings(record=True) as caught:  # the runner may fall back to one device: count it
+    warnings.simplefilter("always")
+    algo, *_ = runner.build(cfg)
+  one_device = any("on one device instead of" in str(w.message) for w in caught)
+  for w in caught:
+    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+  devices = 1 if one_device else runner.device_count(cfg, seeds)
+  t0 = time.time()
+  # The first chunk alone (it compiles), then the rest: the record keeps both for wall-clock estimates.
+  first_s = None
+  if not (resume and reproduce._last_chunk(os.path.join(folder, "metrics.jsonl")) > 0):
+    runner.run(cfg, setting_dir, resume=False, max_chunks=1, progress=False)
+    first_s = time.time() - t0
+    resume = True
+  if reproduce._last_chunk(os.path.join(folder, "metrics.jsonl")) < algo.num_chunks:
+    runner.run(cfg, setting_dir, resume=resume, progress=False)
+  wall = time.time() - t0
+  rows = plots.load(os.path.join(folder, "metrics.jsonl"))
+  record = {
+    "setting": setting,
+    "arm": arm.name,
+    "agent": arm.agent,
+    "ratio": arm.ratio,
+    **want,
+    "num_chunks": algo.num_chunks,
+    "stats": arm_stats(rows),
+    "wall_s": spent + wall,
+    "first_chunk_s": first_s if first_s is not None else record.get("first_chunk_s"),
+    "device": jax.devices()[0].device_kind,
+    "devices": devices,
+  }
+  with open(record_path, "w") as f:
+    json.dump(record, f, indent=1)
+  s = record["stats"]
+  print(
+    f"{setting} {arm.name}: {s['reached']}/{s['seeds']} seeds at 90 %, steps to 90 % "
+    f"{fmt_steps(s['steps_to_90'])} ± {fmt_steps(s['steps_to_90_se'])}, AUC {s['auc']:.3f}; {wall:.0f} s",
+    flush=True,
+  )
+  return record
+
+
+def touch_rates(out: str, settings: list, episodes: int) -> dict:
+  """Random-policy touch and end rates per setting, measured once into `<out>/rates.json`."""
+  path = os.path.join(out, "rates.json")
+  rates = _read_json(path)
+  todo = [s for s in settings if rates.get(s, {}).get("random", {}).get("episodes", 0) < episodes]
+  if todo:
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import env_speed
+
+    rates.update(env_speed.success_rates(todo, episodes, policies=("random",)))
+    os.makedirs(out, exist_ok=True)
+    with open(path, "w") as f:
+      json.dump(rates, f, indent=1)
+  return rates
+
+
+def collect(out: str) -> dict:
+  """{setting: {arm: record}} of every finished arm under `out`."""
+  results = {}
+  for setting in envs.DIAL_NAMES:
+    for arm in ARMS:
+      record = _read_json(os.path.join(out, setting, f"{arm.name}.json"))
+      if record:
+        results.setdefault(setting, {})[arm.name] = record
+  return results
+
+
+def _read_json(path: str) -> dict:
+  if not os.path.exists(path):
+    return {}
+  with open(path) as f:
+    return json.load(f)
+
+
+# --- the figure ---------------------------------------------------------------------------------------
+def draw(results: dict, rates: dict, path: str) -> None:
+  """Gain (log) and seeds learned against the random touch rate (log), one line per buffer arm and env."""
+  import matplotlib
+  import matplotlib.ticker
+
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  g = gains(results)
+  fig, (ax_gain, ax_seeds) = plt.subplots(1, 2, figsize=(11, 4.2))
+  markers = {"fetch_reach": "o", "point_mass_far": "s"}
+  for base in envs.DIAL:
+    for i, arm in enumerate(a for a in ARMS if a.ratio > 0):
+      pts = [
+        (rates[s]["random"]["touch"], g[s][arm.name])
+        for s in envs.DIAL[base]
+        if arm.name in g.get(s, {}) and rates.get(s, {}).get("random", {}).get("touch", 0) > 0
+      ]
+      if not pts:
+        continue
+      color, label = f"C{i}", f"{arm.label}, {base}"
+      x = [p for p, _ in pts]
+      ax_seeds.plot(x, [c["seeds_learned"] for _, c in pts], color=color, marker=markers[base], label=label)
+      shown = [(p, c) for p, c in pts if c["gain"] is not None]
+      if shown:
+        ax_gain.plot([p for p, _ in shown], [c["gain"] for _, c in shown], color=color, label=label)
+        for p, c in shown:  # filled: every seed of both arms reached 90 %; hollow: a censored ratio
+          ax_gain.plot(p, c["gain"], marker=markers[base], color=color, mfc=color if not c["censored"] else "white")
+  for ax in (ax_gain, ax_seeds):
+    ax.set_xscale("log")
+    ax.set_xlim(0.3, 5e-4)  # rarer goals to the right; the dial spans ~15 % to ~0.1 %
+    ax.xaxis.set_major_formatter(matplotlib.ticker.PercentFormatter(xmax=1.0, decimals=1))
+    ax.set_xlabel("random-policy touch rate (share of episodes ever at the goal)")
+    ax.grid(alpha=0.3, which="both")
+  ax_gain.set_yscale("log")
+  ax_gain.axhline(1.0, color="black", lw=0.8)
+  ax_gain.set_ylabel("gain: baseline / buffer steps to 90 %")
+  ax_gain.set_title("Steps to 90 % greedy success (hollow: censored)")
+  ax_seeds.axhline(0.0, color="black", lw=0.8)
+  most = max((r["stats"]["seeds"] for arms in results.values() for r in arms.values()), default=1)
+  ax_seeds.set_ylim(-most - 0.5, most + 0.5)
+  ax_seeds.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+  ax_seeds.set_ylabel("seeds learned: buffer - baseline seeds at 90 %")
+  ax_seeds.set_title("Seeds reaching 90 % within the budget")
+  if ax_seeds.get_legend_handles_labels()[0]:
+    ax_seeds.legend(fontsize=7, loc="best")
+  fig.suptitle("When does a start buffer help? (the difficulty dial)")
+  fig.tight_layout()
+  fig.savefig(path, dpi=120)
+  plt.close(fig)
+
+
+def report(out: str, rates: dict) -> dict:
+  """Write `<out>/dial.md`, `<out>/dial.json` and `<out>/dial.png` from the finished arms."""
+  results = collect(out)
+  os.makedirs(out, exist_ok=True)
+  md = table(results, rates)
+  with open(os.path.join(out, "dial.md"), "w") as f:
+    f.write(md)
+  with open(os.path.join(out, "dial.json"), "w") as f:
+    json.dump({"rates": rates, "arms": results, "gains": gains(results)}, f, indent=1)
+  draw(results, rates, os.path.join(out, "dial.png"))
+  print(md + f"table: {out}/dial.md, JSON: {out}/dial.json, figure: {out}/dial.png", flush=True)
+  return results
+
+
+def estimate(results: dict, seeds: int, budget: dict) -> float:
+  """Seconds the whole dial would take at `seeds` and `budget` on the machine that ran `results`: per arm,
+  its first chunk (compile included) plus its other chunks, their time per chunk and per run on a device
+  scaled linearly to the new runs per device and chunks (vmapping more runs costs at most that on a CPU);
+  an arm at a setting not run is costed as the mean of that arm's runs at the env's other settings."""
+  per = {}
+  for setting, arms in results.items():
+    for name, r in arms.items():
+      first = r["first_chunk_s"] or 0.0
+      rest = (r["wall_s"] - first) / max(1, r["num_chunks"] - 1) / math.ceil(r["seeds"] / r["devices"])
+      per_chunk = r["stats"]["last_step"] / r["num_chunks"]  # training steps per chunk
+      per.setdefault((family(setting), name), []).append((first, rest, per_chunk, r["devices"]))
+  total = 0.0
+  for base, settings in envs.DIAL.items():
+    for arm in ARMS:
+      known = per.get((base, arm.name))
+      if not known:
+        continue
+      first, rest, per_chunk, devices = (sum(v[i] for v in known) / len(known) for i in range(4))
+      chunks = math.ceil(budget[arm.agent] / round(per_chunk))
+      total += len(settings) * (first + rest * (chunks - 1) * math.ceil(seeds / round(devices)))
+  return total
+
+
+def parse_budget(text: str) -> dict:
+  """``200000`` (every agent) or ``ppo=200000,ddpg=50000`` (the agents not named keep the default)."""
+  if "=" not in text:
+    return {agent: int(float(text)) for agent in BUDGET}
+  out = dict(BUDGET)
+  for part in text.split(","):
+    agent, _, steps = part.partition("=")
+    if agent.strip() not in BUDGET:
+      raise ValueError(f"--budget: agent {agent!r}; allowed: {', '.join(BUDGET)}")
+    out[agent.strip()] = int(float(steps))
+  return out
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--settings", default="dial", help="comma-separated settings of envs.DIAL (default: all)")
+  p.add_argument("--arms", default=",".join(ARM), help="comma-separated arms (default: all five)")
+  p.add_argument("--budget", default=None, help="training steps per run: N, or ppo=N,ddpg=M")
+  p.add_argument("--seeds", type=int, default=None, help=f"seeds per arm (default {SEEDS})")
+  p.add_argument("--first-seed", type=int, default=FIRST_SEED)
+  p.add_argument("--checkpoint-every", type=int, default=10, help="evaluations between checkpoints")
+  p.add_argument("--rate-episodes", type=int, default=4096, help="uniform-random episodes per touch rate")
+  p.add_argument("--out", default=None, help="output folder (default runs/dial, --smoke: runs/dial_smoke)")
+  p.add_argument("--smoke", action="store_true", help="one setting per env, 2 seeds, a few thousand steps")
+  p.add_argument("--report-only", action="store_true", help="only the table, JSON and figure of what has run")
+  args = p.parse_args(argv)
+
+  if args.smoke:
+    settings = [next(iter(s)) for s in envs.DIAL.values()] if args.settings == "dial" else None
+    defaults = {"budget": {"ppo": 16000, "ddpg": 4000}, "seeds": 2, "out": "runs/dial_smoke", "rate_episodes": 512}
+  else:
+    settings, defaults = None, {"budget": BUDGET, "seeds": SEEDS, "out": "runs/dial", "rate_episodes": None}
+  if settings is None:
+    settings = list(envs.DIAL_NAMES) if args.settings == "dial" else args.settings.split(",")
+  budget = parse_budget(args.budget) if args.budget else defaults["budget"]
+  seeds = args.seeds or defaults["seeds"]
+  out = args.out or defaults["out"]
+  episodes = defaults["rate_episodes"] or args.rate_episodes
+  arms = [ARM[a] for a in args.arms.split(",")]
+  for s in settings:
+    family(s)  # an unknown setting fails here, before anything trains
+
+  rates = touch_rates(out, settings, episodes) if not args.report_only else _read_json(os.path.join(out, "rates.json"))
+  t0 = time.time()
+  if not args.report_only:
+    import jax
+
+    # A continued run compiles its arm's programs again; JAX's persistent cache serves them then.
+    jax.config.update("jax_compilation_cache_dir", os.environ.get("JAX_COMPILATION_CACHE_DIR", "/tmp/jax_cache_dial"))
+    for setting in settings:
+      for arm in arms:
+        run_arm(out, setting, arm, budget[arm.agent], seeds, args.first_seed, args.checkpoint_every)
+    print(f"dial: {time.time() - t0:.0f} s this call", flush=True)
+  results = report(out, rates)
+  if results:
+    est = estimate(results, SEEDS, BUDGET)
+    print(f"estimate for the whole dial ({SEEDS} seeds, budget {BUDGET}) on this machine: {est / 3600:.1f} h")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -346,6 +346,11 @@ def draw(results: dict, rates: dict, path: str) -> None:
     ax.set_xlabel("random-policy touch rate (share of episodes ever at the goal)")
     ax.grid(alpha=0.3, which="both")
   ax_gain.set_yscale("log")
+  shown_gains = [c["gain"] for cells in g.values() for c in cells.values() if c["gain"] is not None]
+  ax_gain.set_ylim(min([0.25, *shown_gains]) / 1.2, max([8.0, *shown_gains]) * 1.2)
+  ax_gain.yaxis.set_major_locator(matplotlib.ticker.LogLocator(base=2.0))
+  ax_gain.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+  ax_gain.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
   ax_gain.axhline(1.0, color="black", lw=0.8)
   ax_gain.set_ylabel("gain: baseline / buffer steps to 90 %")
   ax_gain.set_title("Steps to 90 % greedy success (hollow: censored)")
@@ -377,11 +382,13 @@ def report(out: str, rates: dict) -> dict:
   return results
 
 
-def estimate(results: dict, seeds: int, budget: dict) -> float:
-  """Seconds the whole dial would take at `seeds` and `budget` on the machine that ran `results`: per arm,
-  its first chunk (compile included) plus its other chunks, their time per chunk and per run on a device
+def estimate(results: dict, seeds: int, budget: dict) -> tuple[float, int]:
+  """(seconds, (env, arm) pairs costed): what the whole dial would take at `seeds` and `budget` on the
+  machine that ran `results`. Per arm: its first chunk (compile included) plus its other chunks, their
+  time per chunk and per run on a device
   scaled linearly to the new runs per device and chunks (vmapping more runs costs at most that on a CPU);
-  an arm at a setting not run is costed as the mean of that arm's runs at the env's other settings."""
+  an arm at a setting not run is costed as the mean of that arm's runs at the env's other settings, and
+  an (env, arm) pair with no run at all is not costed."""
   per = {}
   for setting, arms in results.items():
     for name, r in arms.items():
@@ -389,7 +396,7 @@ def estimate(results: dict, seeds: int, budget: dict) -> float:
       rest = (r["wall_s"] - first) / max(1, r["num_chunks"] - 1) / math.ceil(r["seeds"] / r["devices"])
       per_chunk = r["stats"]["last_step"] / r["num_chunks"]  # training steps per chunk
       per.setdefault((family(setting), name), []).append((first, rest, per_chunk, r["devices"]))
-  total = 0.0
+  total, costed = 0.0, 0
   for base, settings in envs.DIAL.items():
     for arm in ARMS:
       known = per.get((base, arm.name))
@@ -398,7 +405,8 @@ def estimate(results: dict, seeds: int, budget: dict) -> float:
       first, rest, per_chunk, devices = (sum(v[i] for v in known) / len(known) for i in range(4))
       chunks = math.ceil(budget[arm.agent] / round(per_chunk))
       total += len(settings) * (first + rest * (chunks - 1) * math.ceil(seeds / round(devices)))
-  return total
+      costed += 1
+  return total, costed
 
 
 def parse_budget(text: str) -> dict:
@@ -456,8 +464,12 @@ def main(argv=None) -> int:
     print(f"dial: {time.time() - t0:.0f} s this call", flush=True)
   results = report(out, rates)
   if results:
-    est = estimate(results, SEEDS, BUDGET)
-    print(f"estimate for the whole dial ({SEEDS} seeds, budget {BUDGET}) on this machine: {est / 3600:.1f} h")
+    est, costed = estimate(results, SEEDS, BUDGET)
+    pairs = len(envs.DIAL) * len(ARMS)
+    print(
+      f"estimate for the whole dial ({SEEDS} seeds, budget {BUDGET}) on this machine: {est / 3600:.1f} h "
+      f"({costed} of its {pairs} (env, arm) pairs costed from their runs here; the others not at all)"
+    )
   return 0
 
 

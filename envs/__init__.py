@@ -1,7 +1,8 @@
 """MJX environments and the one registry that names them.
 
 `make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
-as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax).
+as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax). `DIAL` names the
+difficulty dial's settings (harder and harder FetchReach and PointMass, docs/dial.md), `DIAL_NAMES` all.
 Importing `envs` sets the XLA:CPU flags when JAX has not started yet and keeps MJX's import quiet
 (`envs.xla_cpu`), so vmapped MJX is fast from a user's own script too, and gives JAX the
 ``device_put_replicated`` that Brax's trainers call (`envs.brax_compat`).

@@ -45,7 +45,10 @@ def starts(name):
   return _STARTS[name]
 
 
-@pytest.mark.parametrize("name", envs.DIAL_NAMES)
+# FetchReach's four resets of 1,024 compile for ~5 s each: CI runs them (make test-all), make test does not.
+@pytest.mark.parametrize(
+  "name", [pytest.param(n, marks=pytest.mark.slow) if n.startswith("fetch_reach") else n for n in envs.DIAL_NAMES]
+)
 def test_no_start_is_solved(name):
   """A batch of resets: the goal is never within the goal radius at the start (the paper's modification)."""
   env, s = starts(name)

@@ -89,17 +89,7 @@ def redraw(pool: Pool, env, t, horizon, origin, buffered: Optional[jax.Array] = 
   `buffered` flags too where given (else kept), and `fill` advanced by k."""
   k, p = t.shape[0], pool.buffered.shape[0]
   rows = (pool.fill + jnp.arange(k)) % p
-  pool = pool.replace(fill=(pool.fill + k) % p)
-  if buffered is None:
-    return pool.replace(
-      env=jax.tree.map(lambda a, b: a.at[rows].set(b), pool.env, env),
-      t=pool.t.at[rows].set(t),
-      horizon=pool.horizon.at[rows].set(horizon),
-      origin=jax.tree.map(lambda a, b: a.at[rows].set(b), pool.origin, origin),
-    )
-  env, t, horizon, origin, buffered = jax.tree.map(
-    lambda a, v: a.at[rows].set(v),
-    (pool.env, pool.t, pool.horizon, pool.origin, pool.buffered),
-    (env, t, horizon, origin, buffered),
-  )
-  return pool.replace(env=env, t=t, horizon=horizon, origin=origin, buffered=buffered)
+  names = ("env", "t", "horizon", "origin") + (() if buffered is None else ("buffered",))
+  values = (env, t, horizon, origin) + (() if buffered is None else (buffered,))
+  new = {n: jax.tree.map(lambda a, v: a.at[rows].set(v), getattr(pool, n), v) for n, v in zip(names, values)}
+  return pool.replace(fill=(pool.fill + k) % p, **new)

@@ -56,7 +56,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_starts import buffers, pools, schema, snapshot, sum_tree
-from mjx_starts.pools import Origin, Pool  # noqa: F401  (part of this module's API: State's fields)
+from mjx_starts.pools import Origin, Pool
 
 BUFFERS = ("none", "flat", "episodic")
 MODES = ("slots", "episodes")

@@ -1,7 +1,7 @@
 """Reproduce the paper's sparse-reward figures (paper 5.1: Figure 2 FetchReach, Figure 3 Thrower).
 
-    python -m mjx_starts.reproduce fig2|fig3|fig2_joints [--out runs] [--max-chunks N] [--resume] [--plot-only]
-                                   [--only SUBSTRING] [--set key=value ...]
+    python -m mjx_starts.reproduce fig2|fig3|fig2_rare|fig2_joints [--out runs] [--max-chunks N] [--resume]
+                                   [--plot-only] [--only SUBSTRING] [--set key=value ...]
 
 Each arm is one config of `configs/paper/` (`fig2_*.yaml`, `fig3_*.yaml`) and runs through
 `runner.run` as one vmapped program over its seeds (and its `ratios:` sweep). Then the figure is drawn
@@ -79,6 +79,17 @@ FIGURES = {
     (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
     hit_within=50_000,
     keep=42,
+  ),
+  # Not a paper figure: Figure 2's protocol where the goal is rare (FetchReach at a 3 cm goal radius, the
+  # dial's `fetch_reach_r030`: random actions touch the goal in 6.6 % of episodes; docs/dial.md).
+  "fig2_rare": Figure(
+    "fig2_rare",
+    "FetchReach, goal radius 3 cm (Figure 2 protocol, rare goal)",
+    "eval_success",
+    (
+      ("PPO", ("fig2_rare_fetch_reach_r030_ppo_baseline", "fig2_rare_fetch_reach_r030_ppo_episodic")),
+      ("DDPG", ("fig2_rare_fetch_reach_r030_ddpg_baseline", "fig2_rare_fetch_reach_r030_ddpg_episodic")),
+    ),
   ),
   # Not a paper figure: Figure 2's PPO protocol on our harder 4-joint FetchReach (docs/environments.md).
   "fig2_joints": Figure(

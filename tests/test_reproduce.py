@@ -76,6 +76,26 @@ def test_paper_settings():
   assert thr.ppo.num_envs * thr.ppo.unroll_length == thr.eval.every == 2000
 
 
+def test_rare_goal_figure2_is_figure2_but_env_budget_evaluation_and_seeds():
+  """fig2_rare's arms are Figure 2's, changed only where their headers say (issue 30)."""
+  changed = {"name", "env", "seed", "total_steps", "checkpoint_every"}
+  for agent in ("ppo", "ddpg"):
+    for arm in ("baseline", "episodic"):
+      paper = config.to_dict(config.load(os.path.join(PAPER, f"fig2_fetch_reach_{agent}_{arm}.yaml")))
+      rare = config.to_dict(config.load(os.path.join(PAPER, f"fig2_rare_fetch_reach_r030_{agent}_{arm}.yaml")))
+      assert (rare["env"], rare["seed"], rare["total_steps"]) == (
+        "fetch_reach_r030",
+        4000,
+        {"ppo": 400_000, "ddpg": 80_000}[agent],
+      )
+      if agent == "ppo":  # greedy evaluation, as the dial that chose the setting
+        assert (paper["ppo"].pop("deterministic_eval"), rare["ppo"].pop("deterministic_eval")) == (False, True)
+      assert {k: v for k, v in rare.items() if k not in changed} == {k: v for k, v in paper.items() if k not in changed}
+  assert reproduce.arms(reproduce.FIGURES["fig2_rare"]) == [
+    f"fig2_rare_fetch_reach_r030_{a}_{b}" for a in ("ppo", "ddpg") for b in ("baseline", "episodic")
+  ]
+
+
 def test_seed_filter_keeps_runs_with_an_early_training_hit(tmp_path):
   out = str(tmp_path)
   hits = {

@@ -59,7 +59,7 @@ import envs  # noqa: E402
 from mjx_starts import config as config_lib, plots, reproduce  # noqa: E402
 
 LEVEL = reproduce.TARGET  # 90 % greedy success
-BUDGET = {"ppo": 200_000, "ddpg": 50_000}
+BUDGET = {"ppo": 400_000, "ddpg": 80_000}
 SEEDS = 6  # even: the sweep splits over a 2-core CPU's two host devices
 FIRST_SEED = 3000  # seeds not used for tuning anything (the DDPG was tuned on 1000-1009)
 
@@ -310,9 +310,54 @@ def _read_json(path: str) -> dict:
     return json.load(f)
 
 
+def summary(results: dict, rates: dict) -> str:
+  """The README's table: one row per setting, each buffer arm's gain and seeds learned beside its baseline."""
+  g = gains(results)
+  head = ["setting", "random touch rate"]
+  cols = []
+  for arm in ARMS:
+    head.append(arm.label + (" (seeds at 90 %, steps)" if arm.ratio == 0 else " (gain, seeds learned)"))
+    cols.append(arm)
+  lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+  for setting in sorted(results, key=order):
+    rate = rates.get(setting, {}).get("random", {}).get("touch")
+    cells = [setting, "–" if rate is None else f"{rate:.2%}"]
+    for arm in cols:
+      r = results[setting].get(arm.name)
+      if r is None:
+        cells.append("–")
+      elif arm.ratio == 0:
+        s = r["stats"]
+        cells.append(f"{s['reached']}/{s['seeds']}, {fmt_steps(s['steps_to_90'])}")
+      else:
+        c = g.get(setting, {}).get(arm.name)
+        if c is None:
+          cells.append("–")
+        else:
+          shown = "none learned" if c["gain"] is None else f"{c['gain']:.2f}" + (" (c)" if c["censored"] else "")
+          cells.append(f"{shown}, {c['seeds_learned']:+d}")
+    lines.append("| " + " | ".join(cells) + " |")
+  return "\n".join(lines) + "\n"
+
+
 # --- the figure ---------------------------------------------------------------------------------------
+# Points from other tasks (our PPO), drawn beside the dial: (label, random touch rate, gain or None,
+# share of seeds learned = buffer's share minus baseline's, marker). Their criterion is 100 % greedy
+# success (5 evaluations in a row for the Thrower), their budgets their own: docs/figure3.md and the demo.
+OTHER_TASKS = (
+  # `thrower` (clipped actions): 0.24 % random hits; 7/7 kept seeds each, episodic 40 % 2.3x sooner to 100 %.
+  ("thrower, PPO episodic 40 % (Fig. 3 CPU)", 0.0024, 236.0 / 104.0, 0.0, "^"),
+  # `thrower_hard`: 0.037 %; baseline 0/8 kept seeds at 100 % by 1M steps, episodic 40 % 5/7.
+  ("thrower_hard, PPO episodic 40 % (Fig. 3 CPU)", 0.00037, None, 5 / 7 - 0 / 8, "v"),
+  # The `make train` demo, `point_mass_far`: 0 of 20,000 random episodes touch (drawn at 1/20,000, an
+  # upper bound); baseline 0/50 seeds at 100 %, flat TD 40 % 30/50 (benchmarks/demo.py, 10 x 5 seeds).
+  ("point_mass_far (demo), PPO flat TD 40 %, rate < 0.005 %", 1 / 20000, None, 30 / 50 - 0 / 50, "*"),
+)
+
+
 def draw(results: dict, rates: dict, path: str) -> None:
-  """Gain (log) and seeds learned against the random touch rate (log), one line per buffer arm and env."""
+  """Gain (log) and the share of seeds learned against the random touch rate (log), one line per buffer
+  arm and env, with the other tasks' points (`OTHER_TASKS`) in black."""
   import matplotlib
   import matplotlib.ticker
 
@@ -324,25 +369,31 @@ def draw(results: dict, rates: dict, path: str) -> None:
   markers = {"fetch_reach": "o", "point_mass_far": "s"}
   for base in envs.DIAL:
     for i, arm in enumerate(a for a in ARMS if a.ratio > 0):
-      pts = [
-        (rates[s]["random"]["touch"], g[s][arm.name])
+      settings = [
+        s
         for s in envs.DIAL[base]
         if arm.name in g.get(s, {}) and rates.get(s, {}).get("random", {}).get("touch", 0) > 0
       ]
+      pts = [(rates[s]["random"]["touch"], g[s][arm.name]) for s in settings]
       if not pts:
         continue
       color, label = f"C{i}", f"{arm.label}, {base}"
       x = [p for p, _ in pts]
-      ax_seeds.plot(x, [c["seeds_learned"] for _, c in pts], color=color, marker=markers[base], label=label)
+      share = [c["seeds_learned"] / results[s][arm.name]["stats"]["seeds"] for s, (_, c) in zip(settings, pts)]
+      ax_seeds.plot(x, share, color=color, marker=markers[base], label=label)
       shown = [(p, c) for p, c in pts if c["gain"] is not None]
       if shown:
         ax_gain.plot([p for p, _ in shown], [c["gain"] for _, c in shown], color=color, label=label)
         for p, c in shown:  # filled: every seed of both arms reached 90 %; hollow: a censored ratio
           ax_gain.plot(p, c["gain"], marker=markers[base], color=color, mfc=color if not c["censored"] else "white")
+  for label, rate, gain_, share, marker in OTHER_TASKS:
+    ax_seeds.plot(rate, share, marker=marker, color="black", ls="none", ms=8, label=label)
+    if gain_ is not None:
+      ax_gain.plot(rate, gain_, marker=marker, color="black", ls="none", ms=8, label=label)
   for ax in (ax_gain, ax_seeds):
     ax.set_xscale("log")
-    ax.set_xlim(0.3, 5e-4)  # rarer goals to the right; the dial spans ~15 % to ~0.1 %
-    ax.xaxis.set_major_formatter(matplotlib.ticker.PercentFormatter(xmax=1.0, decimals=1))
+    ax.set_xlim(0.3, 3e-5)  # rarer goals to the right; the dial spans ~15 % to ~0.1 %, the demo < 0.005 %
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v * 100:g} %"))
     ax.set_xlabel("random-policy touch rate (share of episodes ever at the goal)")
     ax.grid(alpha=0.3, which="both")
   ax_gain.set_yscale("log")
@@ -355,11 +406,9 @@ def draw(results: dict, rates: dict, path: str) -> None:
   ax_gain.set_ylabel("gain: baseline / buffer steps to 90 %")
   ax_gain.set_title("Steps to 90 % greedy success (hollow: censored)")
   ax_seeds.axhline(0.0, color="black", lw=0.8)
-  most = max((r["stats"]["seeds"] for arms in results.values() for r in arms.values()), default=1)
-  ax_seeds.set_ylim(-most - 0.5, most + 0.5)
-  ax_seeds.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
-  ax_seeds.set_ylabel("seeds learned: buffer - baseline seeds at 90 %")
-  ax_seeds.set_title("Seeds reaching 90 % within the budget")
+  ax_seeds.set_ylim(-1.05, 1.05)
+  ax_seeds.set_ylabel("seeds learned: buffer's share - baseline's")
+  ax_seeds.set_title("Share of seeds reaching 90 % within the budget")
   if ax_seeds.get_legend_handles_labels()[0]:
     ax_seeds.legend(fontsize=7, loc="best")
   fig.suptitle("When does a start buffer help? (the difficulty dial)")
@@ -375,6 +424,8 @@ def report(out: str, rates: dict) -> dict:
   md = table(results, rates)
   with open(os.path.join(out, "dial.md"), "w") as f:
     f.write(md)
+  with open(os.path.join(out, "dial_summary.md"), "w") as f:
+    f.write(summary(results, rates))
   with open(os.path.join(out, "dial.json"), "w") as f:
     json.dump({"rates": rates, "arms": results, "gains": gains(results)}, f, indent=1)
   draw(results, rates, os.path.join(out, "dial.png"))

@@ -170,6 +170,9 @@ def test_table_rows_and_gains(dial):
     "| fetch_reach_r015 | 1.49% | PPO episodic 40 % | 3/3 | 16.7k ± 3.3k | 0.858 ± 0.073 | 2.20 (c) | +1 | 12 s |"
   )
   assert lines[4].endswith("| DDPG episodic 60 % | 3/3 | 16.7k ± 3.3k | 0.858 ± 0.073 | – | – | 12 s |")
+  # The README's table: one row per setting, the arms that have not run (or lack a baseline) as "–".
+  row = dial.summary(results, rates).splitlines()[2]
+  assert row == "| fetch_reach_r015 | 1.49% | 2/3, 36.7k | 2.20 (c), +1 | – | – | – |"
 
 
 def test_budget_and_arm_configs(dial):

@@ -12,6 +12,7 @@ state).
     python benchmarks/env_speed.py --rates                  # random/zero-policy success rates, no timing
     python benchmarks/env_speed.py --rates --envs fetch_reach_joints
     python benchmarks/env_speed.py --rates --envs dial --json rates.json   # every setting of envs.DIAL
+    python benchmarks/env_speed.py --rates --envs mypkg.tasks:make_task    # your own env (`make_env`)
 
 Time per call of ``--steps`` steps: the median of ``--repeats`` calls after a warm-up call that
 compiles (``mjx_starts.timing.median_seconds``).
@@ -37,6 +38,17 @@ from mjx_starts import timing  # noqa: E402
 
 
 def make_env(name: str):
+  """A registry name of `envs`, ``halfcheetah`` (Brax's), or ``module:factory`` for your own env:
+  ``factory()`` returns a Brax-style env with `episode_length` set, whose `state.metrics["success"]` is 1
+  where the state is at the goal (what `--rates` counts)."""
+  if ":" in name:
+    import importlib
+
+    module, _, attr = name.partition(":")
+    env = getattr(importlib.import_module(module), attr)()
+    if not hasattr(env, "episode_length"):
+      raise ValueError(f"--envs {name}: the env has no episode_length; set it (its time limit T) in {attr}()")
+    return env
   if name == "halfcheetah":
     from brax import envs as brax_envs
 

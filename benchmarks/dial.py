@@ -365,7 +365,7 @@ def draw(results: dict, rates: dict, path: str) -> None:
   import matplotlib.pyplot as plt
 
   g = gains(results)
-  fig, (ax_gain, ax_seeds) = plt.subplots(1, 2, figsize=(11, 4.2))
+  fig, (ax_gain, ax_seeds) = plt.subplots(1, 2, figsize=(11, 5.2))
   markers = {"fetch_reach": "o", "point_mass_far": "s"}
   for base in envs.DIAL:
     for i, arm in enumerate(a for a in ARMS if a.ratio > 0):
@@ -409,10 +409,10 @@ def draw(results: dict, rates: dict, path: str) -> None:
   ax_seeds.set_ylim(-1.05, 1.05)
   ax_seeds.set_ylabel("seeds learned: buffer's share - baseline's")
   ax_seeds.set_title("Share of seeds reaching 90 % within the budget")
-  if ax_seeds.get_legend_handles_labels()[0]:
-    ax_seeds.legend(fontsize=7, loc="best")
+  if ax_seeds.get_legend_handles_labels()[0]:  # below both panels, clear of the lines
+    fig.legend(*ax_seeds.get_legend_handles_labels(), fontsize=7, loc="lower center", ncol=3)
   fig.suptitle("When does a start buffer help? (the difficulty dial)")
-  fig.tight_layout()
+  fig.tight_layout(rect=(0, 0.14, 1, 1))
   fig.savefig(path, dpi=120)
   plt.close(fig)
 

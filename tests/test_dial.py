@@ -215,7 +215,14 @@ def test_smoke_run_writes_the_table_and_resumes(tmp_path):
   ]
   first = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
   assert first.returncode == 0, first.stderr[-3000:]
-  for name in ("dial.md", "dial.json", "dial.png", "rates.json", "point_mass_far_d22/ppo_flat_td_40.json"):
+  for name in (
+    "dial.md",
+    "dial_summary.md",
+    "dial.json",
+    "dial.png",
+    "rates.json",
+    "point_mass_far_d22/ppo_flat_td_40.json",
+  ):
     assert (tmp_path / name).exists(), name
   again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
   assert again.returncode == 0, again.stderr[-3000:]

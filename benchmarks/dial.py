@@ -166,6 +166,13 @@ def fmt_steps(v: float) -> str:
   return f"{v / 1000:.1f}k"
 
 
+def fmt_gain(cell: dict) -> str:
+  """A `gain` as the tables show it: the ratio, "(c)" when censored, or "none learned"."""
+  if cell["gain"] is None:
+    return "none learned"
+  return f"{cell['gain']:.2f}" + (" (c)" if cell["censored"] else "")
+
+
 def table(results: dict, rates: dict) -> str:
   """The dial's Markdown table: one row per (setting, arm), settings in the dial's order."""
   g = gains(results)
@@ -185,10 +192,7 @@ def table(results: dict, rates: dict) -> str:
       if cell is None:
         shown_gain, shown_learned = "–", "–"
       else:
-        shown_gain = (
-          "none learned" if cell["gain"] is None else f"{cell['gain']:.2f}" + (" (c)" if cell["censored"] else "")
-        )
-        shown_learned = f"{cell['seeds_learned']:+d}"
+        shown_gain, shown_learned = fmt_gain(cell), f"{cell['seeds_learned']:+d}"
       lines.append(
         f"| {setting} | {'–' if rate is None else f'{rate:.2%}'} | {arm.label} | {s['reached']}/{s['seeds']} | "
         f"{fmt_steps(s['steps_to_90'])} ± {fmt_steps(s['steps_to_90_se'])} | {s['auc']:.3f} ± {s['auc_se']:.3f} | "
@@ -314,15 +318,12 @@ def summary(results: dict, rates: dict) -> str:
   """The README's table: one row per setting, each buffer arm's gain and seeds learned beside its baseline."""
   g = gains(results)
   head = ["setting", "random touch rate"]
-  cols = []
-  for arm in ARMS:
-    head.append(arm.label + (" (seeds at 90 %, steps)" if arm.ratio == 0 else " (gain, seeds learned)"))
-    cols.append(arm)
+  head += [arm.label + (" (seeds at 90 %, steps)" if arm.ratio == 0 else " (gain, seeds learned)") for arm in ARMS]
   lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
   for setting in sorted(results, key=order):
     rate = rates.get(setting, {}).get("random", {}).get("touch")
     cells = [setting, "–" if rate is None else f"{rate:.2%}"]
-    for arm in cols:
+    for arm in ARMS:
       r = results[setting].get(arm.name)
       if r is None:
         cells.append("–")
@@ -331,11 +332,7 @@ def summary(results: dict, rates: dict) -> str:
         cells.append(f"{s['reached']}/{s['seeds']}, {fmt_steps(s['steps_to_90'])}")
       else:
         c = g.get(setting, {}).get(arm.name)
-        if c is None:
-          cells.append("–")
-        else:
-          shown = "none learned" if c["gain"] is None else f"{c['gain']:.2f}" + (" (c)" if c["censored"] else "")
-          cells.append(f"{shown}, {c['seeds_learned']:+d}")
+        cells.append("–" if c is None else f"{fmt_gain(c)}, {c['seeds_learned']:+d}")
     lines.append("| " + " | ".join(cells) + " |")
   return "\n".join(lines) + "\n"
 

@@ -25,8 +25,7 @@ for a in $arms; do
     timeout $(( DEADLINE - s0 - 40 )) python3 -m mjx_starts.reproduce "$FIG" --out "$W" --only "$a" --no-progress "$@" \
       > "$W/$a.log" 2>&1
     echo "[reproduce] $a: rc $? in $(( $(date +%s) - s0 )) s: $(grep -E "chunks|Error" "$W/$a.log" | tail -1)" ) &
-done 2>&1 | tee -a "$OUT/$FIG.log"
-wait
+done 2>&1 | tee -a "$OUT/$FIG.log"  # tee ends when the last arm's subshell closes the pipe: all have ended
 python3 -m mjx_starts.reproduce "$FIG" --out "$W" --plot-only > "$W/plot.log" 2>&1 || echo "[reproduce] plot failed"
 tail -30 "$W/plot.log"
 (cd "$W" && tar czf "$OUT/$FIG.tgz" --exclude=checkpoints --exclude=tb . )

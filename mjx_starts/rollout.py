@@ -27,17 +27,27 @@ def collect(restarter, act: Callable, rs, buf, train_steps, ratio, key, length: 
 
 
 def episode_metrics(transitions) -> dict:
-  """Training-episode statistics of a rollout: returns of finished episodes and the buffered share."""
+  """Training-episode statistics of a rollout, over the episodes that finished in it.
+
+  `train_episode_return` and `train_success` average every finished episode, buffered ones included.
+  A buffered episode starts part-way (horizon T - t), so its return is less negative and its success
+  more likely than an original one's, and the two averages rise with the buffered share alone. The
+  `*_original` fields average only the episodes that began at an original start: these compare across
+  ratios (0 where none finished; `train_episodes_original` says how many did)."""
   done = transitions["done"]
-  n_done = jax.numpy.maximum(done.sum(), 1.0)
+  original = done * (1.0 - transitions["from_buffer"])
+  n_done, n_original = jax.numpy.maximum(done.sum(), 1.0), jax.numpy.maximum(original.sum(), 1.0)
   out = {
     "train_episode_return": (transitions["episode_return"] * done).sum() / n_done,
     "train_episodes": done.sum(),
+    "train_episode_return_original": (transitions["episode_return"] * original).sum() / n_original,
+    "train_episodes_original": original.sum(),
     "buffered_step_share": transitions["from_buffer"].mean(),
   }
   if "success" in transitions["metrics"]:
-    success = transitions["metrics"]["success"] * done
-    out["train_success"] = success.sum() / n_done
-    # Successes of episodes from original starts only: the signal of the paper's Thrower seed filter.
-    out["train_hits_original"] = (success * (1.0 - transitions["from_buffer"])).sum()
+    success = transitions["metrics"]["success"]
+    out["train_success"] = (success * done).sum() / n_done
+    out["train_success_original"] = (success * original).sum() / n_original
+    # Successes of episodes from original starts, a count: the signal of the paper's Thrower seed filter.
+    out["train_hits_original"] = (success * original).sum()
   return out

@@ -258,3 +258,25 @@ def test_first_step_td_errors_become_the_start_states_priorities(xla_opt_level):
     assert float(m["priority_refreshes"]) == cur.sum() and m_off == {}
     written, stale = written + cur.sum(), stale + ((idx >= 0) & ~cur).sum()
   assert written >= 10 and stale > 0  # 64 states an iteration > capacity 48: older samples go stale
+
+
+def test_episode_metrics_separate_original_starts_from_buffered():
+  """`*_original` averages only the episodes that began at an original start; the plain fields mix in the
+  buffered ones (shorter, so less negative returns and more successes). Hand-made rollout, 3 steps x 4 envs."""
+  done = np.array([[0, 1, 0, 1], [1, 0, 0, 0], [0, 1, 1, 1]], np.float32)
+  from_buffer = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]], bool)
+  ret = np.array([[0, -2, 0, -50], [-50, 0, 0, 0], [0, -9, -3, -5]], np.float32)
+  success = np.array([[0, 1, 0, 0], [0, 0, 0, 0], [0, 1, 1, 1]], np.float32)
+  tr = {"done": done, "from_buffer": from_buffer, "episode_return": ret, "metrics": {"success": success}}
+  m = jax.tree.map(float, rollout.episode_metrics(tr))
+  # Finished: (0,1) buffered -2 hit; (0,3) original -50; (1,0) original -50; (2,1) original -9 hit;
+  # (2,2) buffered -3 hit; (2,3) buffered -5 hit.
+  assert m["train_episodes"] == 6 and m["train_episodes_original"] == 3
+  assert m["train_episode_return"] == pytest.approx(-119 / 6)
+  assert m["train_episode_return_original"] == pytest.approx(-109 / 3)
+  assert m["train_success"] == pytest.approx(4 / 6)
+  assert m["train_success_original"] == pytest.approx(1 / 3)
+  assert m["train_hits_original"] == 1.0
+  # No episode from an original start finished: 0, and the count says so.
+  m = rollout.episode_metrics({**tr, "from_buffer": np.ones_like(from_buffer)})
+  assert float(m["train_episodes_original"]) == 0 and float(m["train_success_original"]) == 0

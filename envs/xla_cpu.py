@@ -9,7 +9,8 @@ runner's own sharding guard, so nothing here imports the library above. It impor
 anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.2):
 
 - ``--xla_cpu_use_fusion_emitters=false``: vmapped MJX kinematics on XLA:CPU is ~10x slower per
-  level of the body tree with the fusion emitters on.
+  level of the body tree with the fusion emitters on. Only for jaxlib < 0.11: jaxlib 0.11.2 no longer
+  knows the flag, and XLA aborts the process on a flag it does not know (`FLAGS_BY_VERSION`).
 - ``--xla_cpu_enable_concurrency_optimized_scheduler=false``: avoids a deadlock. jaxlib 0.10's LAPACK
   kernels (the Cholesky factorisation MJX runs in every step, the QR of orthogonal initialisers)
   split a batched call into tasks on XLA's intra-op thread pool and block the calling pool thread
@@ -49,10 +50,33 @@ import os
 import sys
 import warnings
 
-CPU_FLAGS = {  # needed for correct, quick programs: their absence is warned about
-  "xla_cpu_use_fusion_emitters": "false",
-  "xla_cpu_enable_concurrency_optimized_scheduler": "false",
+# Our flags: name -> (value, the first jaxlib that no longer knows the flag, or None). XLA aborts the process
+# on a flag it does not know ("Unknown flag in XLA_FLAGS"), so a flag is set only for the jaxlibs that have it:
+# jaxlib 0.11.2 (the GPU machine's) has dropped `xla_cpu_use_fusion_emitters`.
+FLAGS_BY_VERSION = {
+  "xla_cpu_use_fusion_emitters": ("false", (0, 11, 0)),
+  "xla_cpu_enable_concurrency_optimized_scheduler": ("false", None),
 }
+
+
+def jaxlib_version() -> tuple | None:
+  """The installed jaxlib's version as a tuple of ints (its release part), without importing it; None if absent."""
+  from importlib import metadata
+
+  try:
+    release = metadata.version("jaxlib")
+  except metadata.PackageNotFoundError:
+    return None
+  return tuple(int(p) for p in release.split("+")[0].split(".")[:3] if p.isdigit())
+
+
+def cpu_flags(version: tuple | None = None) -> dict:
+  """`FLAGS_BY_VERSION`'s flags that jaxlib `version` (default: the installed one) knows, name -> value."""
+  version = jaxlib_version() if version is None else version
+  return {n: v for n, (v, gone) in FLAGS_BY_VERSION.items() if gone is None or version is None or version < gone}
+
+
+CPU_FLAGS = cpu_flags()  # needed for correct, quick programs: their absence is warned about
 DEVICE_COUNT = "xla_force_host_platform_device_count"
 CPU_DEVICES_ENV = "MJX_STARTS_CPU_DEVICES"
 OPT_OUT = "MJX_STARTS_NO_XLA_FLAGS"

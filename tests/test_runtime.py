@@ -102,6 +102,19 @@ def test_missing_flags():
   ]
 
 
+def test_flags_only_for_the_jaxlibs_that_know_them():
+  """XLA aborts on a flag it does not know: jaxlib 0.11.2 (the GPU machine's) has no fusion-emitters flag."""
+  from envs import xla_cpu
+
+  both = {"xla_cpu_use_fusion_emitters": "false", "xla_cpu_enable_concurrency_optimized_scheduler": "false"}
+  assert xla_cpu.cpu_flags((0, 10, 2)) == both
+  assert xla_cpu.cpu_flags((0, 11, 2)) == {"xla_cpu_enable_concurrency_optimized_scheduler": "false"}
+  assert xla_cpu.cpu_flags(xla_cpu.jaxlib_version()) == runtime.CPU_FLAGS
+  import jaxlib
+
+  assert xla_cpu.jaxlib_version() == tuple(int(p) for p in jaxlib.__version__.split(".")[:3])
+
+
 def test_one_host_device_per_core_by_default(monkeypatch):
   monkeypatch.delenv(runtime.CPU_DEVICES_ENV, raising=False)
   cores = len(os.sched_getaffinity(0))

@@ -121,7 +121,8 @@ def learn(part: Part, which: str):
   return part.finish()
 
 
-TP_CAPS = {"a": 150, "b": 300, "d": 300, "c": 300}  # seconds per process; a 90 and b 150 ran out on an H200 (2026-12-19)
+# seconds per throughput process on the GPU; a 90 s and b 150 s ran out on an H200 (2026-12-19)
+TP_CAPS = {"a": 150, "b": 300, "d": 300, "c": 300}
 
 
 def throughput(part: Part, letters: str):

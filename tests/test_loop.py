@@ -36,7 +36,13 @@ DDPG_PARAM_NOISE = DDPG_EPISODIC + ddpg.PARAM_NOISE_OVERRIDES
 # Fields renamed since the pins were taken: digested under their pinned names, in the pinned order.
 PINNED_NAMES = {"start_buffer": "buffer"}
 # Diagnostic metrics added since the pins were taken (they change no other value): left out of the digest.
-ADDED_METRICS = ("action_abs_mean", "action_saturated")
+ADDED_METRICS = (
+  "action_abs_mean",
+  "action_saturated",
+  "train_episode_return_original",
+  "train_episodes_original",
+  "train_success_original",
+)
 
 
 def _pinned_leaves(tree):
@@ -137,8 +143,10 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
           # Re-pinned when `Restarter.step` was split into record/restart (2026-12-18): XLA's level 0 then
           # rounds DDPG's updates differently in the last bits (up to 1.5e-8 in the actor's Adam moments);
           # the env and restart values are unchanged, and the level-`default` pin above still holds.
-          "metrics": "67ebef7dbf7ab5c4553594345557f4f8e702fff935b5b32b3b7498a93503af17",
-          "state": "ec2a4783b825719f7191caa738438e812266b20228e14be2fcde40955ffa6b8f",
+          # Again when the rollout gained its original-start metrics (2026-12-19): the new reductions change
+          # level 0's code for the critic's step, up to 3e-8 in 19 of 414 leaves (critic and its Adam moments).
+          "metrics": "6eebd97d59c3fee98a3076ccafde63d76d6b8f3c011dac0fccdc962985a018e9",
+          "state": "ec142805dd77541f6007a9b7852d96fc5471e07b3af13a5919753ef6f7cc70ea",
         },
       },
       marks=pytest.mark.slow,

@@ -47,7 +47,7 @@ def episode_metrics(transitions) -> dict:
   if "success" in transitions["metrics"]:
     success = transitions["metrics"]["success"]
     out["train_success"] = (success * done).sum() / n_done
-    out["train_success_original"] = (success * original).sum() / n_original
     # Successes of episodes from original starts, a count: the signal of the paper's Thrower seed filter.
     out["train_hits_original"] = (success * original).sum()
+    out["train_success_original"] = out["train_hits_original"] / n_original
   return out

@@ -27,6 +27,7 @@ from envs.xla_cpu import (
   configure,
   cpu_devices,
   default_flags,
+  jaxlib_version,
   missing_flags,
   quiet_mjx_import,
   warn_if_missing,
@@ -43,6 +44,7 @@ __all__ = [  # re-exported from envs.xla_cpu, under the names the entry points u
   "configure",
   "cpu_devices",
   "default_flags",
+  "jaxlib_version",
   "missing_flags",
   "quiet_mjx_import",
   "warn_if_missing",
@@ -60,8 +62,7 @@ def unsafe_lapack(hlo_text: str) -> list[str]:
   """The LAPACK kernels called in a lowered program's text that may deadlock it when it is split over
   several host devices under jaxlib < 0.11.1 (none from 0.11.1 on, whose LAPACK batches do not block
   pool threads)."""
-  import jaxlib
-
-  if tuple(int(p) for p in jaxlib.__version__.split(".")[:3] if p.isdigit()) >= (0, 11, 1):
+  version = jaxlib_version()
+  if version is not None and version >= (0, 11, 1):
     return []
   return sorted(set(re.findall(r"\b(lapack_\w+)", hlo_text)) - SHARDING_SAFE_LAPACK)

@@ -21,7 +21,8 @@ import time
 
 from mjx_starts import runtime
 
-runtime.configure()
+# One host device: Brax splits num_envs and the minibatches over every device, so its settings mean one device.
+runtime.configure({runtime.DEVICE_COUNT: "1"})
 
 import jax  # noqa: E402
 

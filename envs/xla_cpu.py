@@ -23,14 +23,18 @@ anything else. The flags, and why (measured on 2-core x86 machines, jaxlib 0.10.
   (the GPU machine's 0.11.2) no longer parallelises LAPACK batches this way.
 - ``--xla_force_host_platform_device_count`` = the cores this process may use
   (``MJX_STARTS_CPU_DEVICES`` to choose another number), for speed: XLA:CPU runs one program on one
-  core, so `mjx_starts.runner` shards a sweep's runs over these host devices to use every core.
-  Programs you jit yourself still run on the first device.
+  core, so `mjx_starts.runner` shards a sweep's runs over these host devices to use every core. Only
+  `configure()` sets it, that is only our own entry points (`train.py`, `python -m mjx_starts.reproduce`,
+  the benchmarks): importing `envs` or `mjx_starts` leaves the device count alone, so a user's own
+  script keeps the one host device JAX gives it. Brax's trainers run over every local device and split
+  `num_envs` and the minibatches over them, so a library that quietly gave a Brax user one device per
+  core would change what their hyperparameters mean (and break the README's example on 2 or more cores).
 
 A user's own ``XLA_FLAGS`` win: a flag already set there is left as it is. The flags only affect the
 CPU backend, so they are set on GPU machines too (where JAX's CPU client still exists).
 
-Importing `mjx_starts` or `envs` applies the flags, so a user's own script is fast without calling
-anything, as long as it imports them before its first JAX computation; if JAX's backend has already
+Importing `mjx_starts` or `envs` applies `CPU_FLAGS` (not the device count), so a user's own script is
+fast without calling anything, as long as it imports them before its first JAX computation; if JAX's backend has already
 started without them, it warns once, naming the flags and the fix. Set ``MJX_STARTS_NO_XLA_FLAGS=1`` to
 leave ``XLA_FLAGS`` alone on import (`configure()` still sets them).
 
@@ -93,15 +97,17 @@ def cpu_devices() -> int:
 
 
 def default_flags() -> dict:
-  """Our flags: `CPU_FLAGS` and one host device per core."""
+  """`configure()`'s flags: `CPU_FLAGS` and one host device per core."""
   return {**CPU_FLAGS, DEVICE_COUNT: str(cpu_devices())}
 
 
-def xla_flags(existing: str = "", extra: dict | None = None) -> str:
-  """`existing` XLA_FLAGS plus our CPU flags (and `extra`) that it does not set already."""
+def xla_flags(existing: str = "", extra: dict | None = None, devices: bool = True) -> str:
+  """`existing` XLA_FLAGS plus our CPU flags (and `extra`) that it does not set already; the host device
+  count too unless `devices` is False (what importing the package sets)."""
   flags = existing.split()
   named = {f.lstrip("-").split("=", 1)[0] for f in flags}
-  for name, value in {**default_flags(), **(extra or {})}.items():
+  ours = default_flags() if devices else dict(CPU_FLAGS)
+  for name, value in {**ours, **(extra or {})}.items():
     if name not in named:
       flags.append(f"--{name}={value}")
   return " ".join(flags)
@@ -121,16 +127,16 @@ def configure(extra: dict | None = None) -> str:
 
 
 def apply_on_import() -> None:
-  """What importing `mjx_starts` or `envs` does: make MJX's import quiet, and set our CPU flags in
-  ``XLA_FLAGS`` (beside the user's own, as `configure` does) while JAX's backend has not started, else
-  `warn_if_missing`; the flags not when ``MJX_STARTS_NO_XLA_FLAGS`` is set."""
+  """What importing `mjx_starts` or `envs` does: make MJX's import quiet, and set `CPU_FLAGS` in
+  ``XLA_FLAGS`` (beside the user's own, as `configure` does, but not the host device count) while JAX's
+  backend has not started, else `warn_if_missing`; the flags not when ``MJX_STARTS_NO_XLA_FLAGS`` is set."""
   quiet_mjx_import()
   if os.environ.get(OPT_OUT):
     return
   if backend_started():
     warn_if_missing()
   else:
-    os.environ["XLA_FLAGS"] = xla_flags(os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = xla_flags(os.environ.get("XLA_FLAGS", ""), devices=False)
 
 
 def backend_started() -> bool:
@@ -166,7 +172,7 @@ def warn_if_missing() -> None:
     f"{flags}; XLA reads XLA_FLAGS only when its backend starts, so in this process vmapped MJX on the CPU "
     "can compile for many minutes (fusion emitters) or deadlock on few cores (scheduler). Fix: import envs "
     "or mjx_starts (or call mjx_starts.runtime.configure()) before your first JAX computation, or start "
-    f"Python with XLA_FLAGS='{xla_flags(os.environ.get('XLA_FLAGS', ''))}'.",
+    f"Python with XLA_FLAGS='{xla_flags(os.environ.get('XLA_FLAGS', ''), devices=False)}'.",
     RuntimeWarning,
     stacklevel=_caller_level(),
   )

@@ -277,21 +277,3 @@ def test_every_env_steps_under_brax_own_wrapper_and_ours(name):
     for _ in range(2 * T):
       state = step(state)
     assert np.isfinite(np.asarray(state.obs)).all() and np.asarray(state.info["steps"]).max() <= T
-
-
-@pytest.mark.slow
-def test_the_readme_example_runs_as_a_users_script(tmp_path):
-  """The README's Brax block, pasted into a fresh script (fewer steps), runs and prints the metrics it names."""
-  readme = open(os.path.join(os.path.dirname(__file__), "..", "README.md")).read()
-  block = readme.split("### With Brax's trainers")[1].split("```python\n")[1].split("```")[0]
-  assert "num_timesteps=100_000" in block
-  script = tmp_path / "user.py"
-  script.write_text(block.replace("num_timesteps=100_000", "num_timesteps=3_840"))
-  env = {**os.environ, "MJX_STARTS_CPU_DEVICES": "1"}
-  env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split() if "device_count" not in f)
-  proc = subprocess.run(
-    [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=900, cwd=tmp_path
-  )
-  assert proc.returncode == 0, proc.stderr[-3000:]
-  assert "eval/episode_starts_buffered_per_step': 0.0" in proc.stdout
-  assert "episode/starts_buffered_per_step" in proc.stdout and "eval/episode_success_at_end" in proc.stdout

@@ -1,0 +1,104 @@
+name: fig4_halfcheetah_baseline
+env: halfcheetah
+agent: ppo
+total_steps: 1000000
+seed: 0
+num_seeds: 5
+ratios: null
+chunks_per_eval: 1
+checkpoint_every: 0
+num_devices: null
+chunk_timeout: null
+parallel: runs
+starts:
+  buffer: none
+  ratio: 0.0
+  mode: slots
+  horizon: null
+  start_after: 0
+  min_fill: 1
+  capacity: 20000
+  prioritized: false
+  alpha: 0.4
+  eps: 1.0e-06
+  store_every: 1
+  refresh_priorities: true
+  num_main: 100
+  num_sub: 10
+  episodic_eps: 1.0e-08
+  admission: beats_lowest
+  pool_size: null
+  refresh: null
+ppo:
+  num_envs: 20
+  unroll_length: 96
+  num_minibatches: 30
+  update_epochs: 10
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_eps: 0.2
+  entropy_coef: 0.0
+  value_coef: 0.5
+  max_grad_norm: 0.5
+  adam_eps: 1.0e-05
+  hidden:
+  - 64
+  - 64
+  policy_hidden: null
+  value_hidden: null
+  activation: tanh
+  kernel_init: orthogonal
+  distribution: gaussian
+  init_log_std: 0.0
+  normalize_obs: true
+  obs_stats_update: after
+  reward_scaling: 1.0
+  normalize_advantage: true
+  gae_segment: null
+  truncation: bootstrap
+  advantage: gae
+  recompute_advantages: false
+  deterministic_eval: true
+  value_clip: false
+ddpg:
+  num_envs: 1
+  steps_per_update: 1
+  updates_per_step: 1
+  batch_size: 256
+  replay_capacity: 1000000
+  warmup_steps: 1000
+  actor_lr: 0.001
+  critic_lr: 0.001
+  gamma: 0.99
+  polyak: 0.99
+  hidden:
+  - 64
+  - 64
+  - 64
+  param_noise_std: 0.2
+  desired_action_std: 0.2
+  adaption_coef: 1.01
+  adapt_every: 50
+  normalize_obs: true
+  exploration: gaussian
+  action_noise_std: 0.2
+  warmup_random: true
+  layer_norm: none
+  out_init: default
+  kernel_init: fan_in_uniform
+  critic_action_layer: 1
+  action_l2: 1.0
+  critic_l2: 0.0
+  obs_clip: 5.0
+  obs_std_floor: 0.0
+  time_limit: bootstrap
+  clip_target: none
+  reward_range: null
+  twin_critics: true
+  target_noise: 0.2
+  target_noise_clip: 0.5
+  policy_delay: 2
+eval:
+  every: 19200
+  episodes: 8

@@ -29,13 +29,13 @@ PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 # (page, heading the block follows) -> (old, new) substitutions, each of which must match.
 SMALLER = {
   ("README.md", "### The buffers"): [],
-  ("README.md", "### Bring your own env"): [("N = 1000", "N = 10"), ("min_fill=256", "min_fill=16")],
+  ("docs/environments.md", "## Bring your own env"): [("N = 1000", "N = 10"), ("min_fill=256", "min_fill=16")],
   ("README.md", "### With Brax's trainers"): [("num_timesteps=100_000", "num_timesteps=3_840")],
 }
 # What each block must print (a check that it did its work, not only that it exited 0).
 PRINTS = {
   ("README.md", "### The buffers"): r"^512 4$",
-  ("README.md", "### Bring your own env"): r"^stored 200 envs in buffered episodes 1$",
+  ("docs/environments.md", "## Bring your own env"): r"^stored 200 envs in buffered episodes 1$",
   ("README.md", "### With Brax's trainers"): r"'eval/episode_starts_buffered_per_step': 0\.0",
 }
 FOUR_CORES = "import os; os.sched_getaffinity = lambda pid: set(range(4)); import runpy; runpy.run_path('user.py')"

@@ -1,20 +1,35 @@
-"""The training loop PPO and DDPG share: chunk arithmetic, and short runs pinned to their exact metrics
-and final states.
+"""The training loop PPO and DDPG share: chunk arithmetic, and short runs pinned to their metrics and final
+states, leaf by leaf, within a stated tolerance.
 
-The pins guard refactors of the loop and the agents: `jax.jit(algo.train)` of a tiny run must
-give these exact values (float32, XLA:CPU of jaxlib 0.10.2), one set per XLA backend optimisation level
-(`0`, the quick suite's, and XLA's `default`, `make test-all`'s: tests/conftest.py). The readable part is each chunk's
-evaluation return and training steps; the digest covers every metric and every leaf of the final
-training state (dtypes and shapes included). A change here is a change of behaviour; on another
-CPU or jaxlib, XLA may round differently. To see the values to pin, run this file twice with
-`PIN_PRINT=1 pytest -s -m ''`: once as it is (level 0) and once with `MJX_STARTS_TEST_XLA_OPT=default`.
-`make test` runs the PPO parity pin; the flat-buffer PPO and DDPG pins are `slow` (CI runs them at the
-default level; `pytest -m slow tests/test_loop.py` at level 0).
-Another explicit `--xla_backend_optimization_level` in XLA_FLAGS skips the pins (none taken there).
+The pins guard refactors of the loop and the agents: `jax.jit(algo.train)` of a tiny run must give, for
+every metric and every leaf of the final training state (dtypes and shapes exactly), the values stored in
+`tests/pins/<id>.npz`. Why not bits: the bits of a float32 program are a property of one machine's code
+path, not of the program. The same pins, taken as sha256 digests on an AMD EPYC (AVX2), failed on an Intel
+Xeon with AVX-512 (issue 38), and XLA's level 0 (`make test`) and default level (`make test-all`) round
+differently too. Bit-exactness stays where it is a property of every machine: the same program run
+twice (`test_the_same_run_twice_gives_the_same_bits`), a resume (test_checkpoint), Brax's wrapper at
+ratio 0 (test_brax_starts).
+
+The tolerance (`ATOL`, `RTOL`), and why it is the right one: per float leaf,
+max |got - pinned| <= ATOL + RTOL * max |pinned|. Measured on this project's Intel Xeon (AVX-512, 2 cores,
+jaxlib 0.10.2) over the XLA:CPU code paths of `CODE_PATHS_CHECKED` against the pins (taken at XLA's default
+level with AVX-512): state leaves moved by at most 3e-6 of their largest magnitude, and the worst leaf of
+all, PPO's `policy_loss` (a mean of terms that nearly cancel), by 4.1e-8 absolute; that is 0.041 of the
+allowed deviation, a 25x margin. The evaluation returns agree with the AMD machine's old readable pins to
+float32 rounding (`READABLE`). A change of behaviour moves the leaves by far more: a learning rate 1.01x the
+pinned one exceeds the tolerance 24x (`test_the_pins_see_a_small_change`; 1.001x still exceeds it 2.4x),
+some 600x what the code paths do. Integer and boolean leaves (step counts, PRNG keys, buffer indices and
+admissions) must be equal; on every path checked they are.
+
+To re-take the pins after a deliberate change of behaviour: `PIN_WRITE=1 pytest -m '' tests/test_loop.py
+-k pinned` with `MJX_STARTS_TEST_XLA_OPT=default`, then run it at level 0 too (it must pass there).
+`make test` runs the PPO parity pin; the flat-buffer PPO and DDPG pins are `slow` (CI runs them).
+Another explicit `--xla_backend_optimization_level` in XLA_FLAGS is compared with the same tolerance.
 """
 
-import hashlib
+import functools
 import os
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -27,6 +42,17 @@ from mjx_starts import config, ddpg, loop, ppo
 PINNED_HERE = pytest.mark.skipif(
   jax.default_backend() != "cpu" or jax.__version__ != "0.10.2", reason="values pinned on XLA:CPU of jax 0.10.2"
 )
+PINS = Path(__file__).parent / "pins"
+ATOL, RTOL = 1e-6, 1e-4
+# The XLA:CPU code paths the pins have been checked on (see the docstring), each a (level, extra XLA_FLAGS).
+CODE_PATHS_CHECKED = {
+  "Intel Xeon, AVX-512 (2026-12-21)": [
+    ("default", ""),
+    ("0", ""),
+    ("default", "--xla_cpu_max_isa=AVX2"),
+    ("default", "--xla_cpu_max_isa=SSE4_2"),
+  ],
+}
 
 
 # The DDPG as the pin was taken (before the SB3-style defaults): parameter noise, orthogonal, layer-normed actor.
@@ -55,28 +81,49 @@ def _pinned_leaves(tree):
   return sorted(renamed, key=lambda item: item[0][0].name)  # stable: a field's own leaves keep their order
 
 
-def _digest(tree) -> str:
-  h = hashlib.sha256()
-  for path, leaf in _pinned_leaves(tree):
-    a = np.asarray(jax.random.key_data(leaf) if jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key) else leaf)
-    h.update(f"{jax.tree_util.keystr(path)}{a.dtype}{a.shape}".encode())
-    h.update(np.ascontiguousarray(a).tobytes())
-  return h.hexdigest()
+def _arrays(metrics, state) -> dict:
+  """Every pinned leaf as a numpy array, named `metrics...` or `state...` by its path (PRNG keys as their data)."""
+  out = {}
+  for prefix, tree in (("metrics", {k: v for k, v in metrics.items() if k not in ADDED_METRICS}), ("state", state)):
+    for path, leaf in _pinned_leaves(tree):
+      key_data = jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key)
+      out[prefix + jax.tree_util.keystr(path)] = np.asarray(jax.random.key_data(leaf) if key_data else leaf)
+  return out
 
 
-def _run(agent, overrides):
+def mismatches(got: dict, pinned: dict, atol: float = ATOL, rtol: float = RTOL) -> list[str]:
+  """The leaves of `got` that differ from `pinned`: other names, dtypes or shapes; integers or booleans not
+  equal; floats beyond atol + rtol * (the pinned leaf's largest magnitude). Empty when they agree."""
+  bad = [f"{k}: missing" for k in pinned if k not in got] + [f"{k}: not pinned" for k in got if k not in pinned]
+  for k in sorted(set(got) & set(pinned)):
+    x, ref = got[k], pinned[k]
+    if x.dtype != ref.dtype or x.shape != ref.shape:
+      bad.append(f"{k}: {x.dtype}{x.shape}, pinned {ref.dtype}{ref.shape}")
+    elif x.dtype.kind not in "fc":
+      if not np.array_equal(x, ref):
+        bad.append(f"{k}: {int(np.sum(x != ref))} of {x.size} values differ")
+    else:
+      err = float(np.max(np.abs(x.astype(np.float64) - ref), initial=0.0))
+      allowed = atol + rtol * float(np.max(np.abs(ref), initial=0.0))
+      if not err <= allowed:  # NaN fails too
+        bad.append(f"{k}: off by {err:.3g}, allowed {allowed:.3g}")
+  return bad
+
+
+@functools.lru_cache(maxsize=None)  # one compile per run in this worker (pytest-xdist keeps a file on one)
+def _compiled(agent, overrides):
   cfg = config.load(None, overrides)
-  algo = agent.make(cfg, envs.make(cfg.env))
-  ts, metrics = jax.jit(algo.train)(jax.random.PRNGKey(3))
-  got = {
-    "eval_return": np.asarray(metrics["eval_return"]).tolist(),
-    "steps": np.asarray(metrics["steps"]).tolist(),
-    "metrics": _digest({k: v for k, v in metrics.items() if k not in ADDED_METRICS}),
-    "state": _digest(ts),
-  }
-  if os.environ.get("PIN_PRINT"):
-    print(repr(got))
-  return got
+  return jax.jit(agent.make(cfg, envs.make(cfg.env)).train)
+
+
+def _run(agent, overrides) -> dict:
+  ts, metrics = _compiled(agent, overrides)(jax.random.PRNGKey(3))
+  return _arrays(metrics, ts)
+
+
+def _pinned(name: str) -> dict:
+  with np.load(PINS / f"{name}.npz") as f:
+    return dict(f)
 
 
 def test_chunk_counts_reach_total_steps_in_whole_chunks():
@@ -86,76 +133,43 @@ def test_chunk_counts_reach_total_steps_in_whole_chunks():
   assert loop.chunk_counts(cfg, 2000) == (1, 1)
 
 
+# Each chunk's training steps and greedy evaluation return as pinned on the AMD machine (XLA's default level):
+# readable, and a check across machines (the Intel Xeon agrees to float32 rounding).
+READABLE = {
+  "ppo_flat": {"steps": [512, 1024], "eval_return": [-21.938209533691406, -24.91103744506836]},
+  "ppo_parity": {"steps": [256, 512], "eval_return": [-21.918859481811523, -24.477201461791992]},
+  "ddpg_episodic": {"steps": [400, 800], "eval_return": [-27.156951904296875, -42.628623962402344]},
+}
+CASES = {"ppo_flat": (ppo, PPO_FLAT), "ppo_parity": (ppo, PPO_PARITY), "ddpg_episodic": (ddpg, DDPG_PARAM_NOISE)}
+SLOW = ("ppo_flat", "ddpg_episodic")  # 30-70 s each: CI runs them at XLA's default level; `pytest -m slow` at level 0
+
+
 @PINNED_HERE
-@pytest.mark.parametrize(
-  "agent, overrides, expect",
-  [
-    pytest.param(
-      ppo,
-      PPO_FLAT,
-      {
-        "default": {
-          "eval_return": [-21.938209533691406, -24.91103744506836],
-          "steps": [512, 1024],
-          "metrics": "44841f0dda4b23f65021ad73eaeb108d8eaa82ff0debdb21e8a30850725d28d9",
-          "state": "e244ea04ffb1aa34f871dded6a80009f3619a4c604dcde85633de5b8bb8ee89a",
-        },
-        "0": {
-          "eval_return": [-21.93821144104004, -24.91103744506836],
-          "steps": [512, 1024],
-          "metrics": "59d3e3815fb6e541d1be7f99fd9448beae4a28a4cd82d3fbfe668aca00989d10",
-          "state": "e8b0c142c280ad3009ba24577a41d72af5d03f39d8c40c369d6cbaf4c0ebafd3",
-        },
-      },
-      marks=pytest.mark.slow,  # 30-70 s: CI runs it at XLA's default level; `pytest -m slow` at level 0
-    ),
-    (
-      ppo,
-      PPO_PARITY,
-      {
-        "default": {
-          "eval_return": [-21.918859481811523, -24.477201461791992],
-          "steps": [256, 512],
-          "metrics": "86b7abb561ded41cc1bb743d26ca1d69369ce261ff571aa6405edc2e57edd389",
-          "state": "17ff42bc25e2dc1e8516fd85a38962090716437b86629a5a506d03bd6ab57403",
-        },
-        "0": {
-          "eval_return": [-21.918859481811523, -24.47719955444336],
-          "steps": [256, 512],
-          "metrics": "f40b83806e4f62afb839ecb8f029b35ab6eea0b70a48f97b08a0caee05c45fd8",
-          "state": "cd36b9aa7cc959daa50dd795b52cf0b7f9685b38ecee7194eb9d29bd99377675",
-        },
-      },
-    ),
-    pytest.param(
-      ddpg,
-      DDPG_PARAM_NOISE,
-      {
-        "default": {
-          "eval_return": [-27.156951904296875, -42.628623962402344],
-          "steps": [400, 800],
-          "metrics": "3db76a4ee30d09bf3e66e32927314150547b4c089c5555089de8af838a2877a5",
-          "state": "d0a6134f4ed412565593efacdfe316ae7aa40be6bf144ad9b258a003702f385b",
-        },
-        "0": {
-          "eval_return": [-27.156951904296875, -42.628623962402344],
-          "steps": [400, 800],
-          # Re-pinned when `Restarter.step` was split into record/restart (2026-12-18): XLA's level 0 then
-          # rounds DDPG's updates differently in the last bits (up to 1.5e-8 in the actor's Adam moments);
-          # the env and restart values are unchanged, and the level-`default` pin above still holds.
-          # Again when the rollout gained its original-start metrics (2026-12-19): the new reductions change
-          # level 0's code for the critic's step, up to 3e-8 in 19 of 414 leaves (critic and its Adam moments).
-          "metrics": "6eebd97d59c3fee98a3076ccafde63d76d6b8f3c011dac0fccdc962985a018e9",
-          "state": "ec142805dd77541f6007a9b7852d96fc5471e07b3af13a5919753ef6f7cc70ea",
-        },
-      },
-      marks=pytest.mark.slow,
-    ),
-  ],
-  ids=["ppo_flat", "ppo_parity", "ddpg_episodic"],
-)
-def test_short_run_gives_exactly_the_pinned_metrics_and_state(agent, overrides, expect, xla_opt_level):
-  level = xla_opt_level
-  if level not in expect:
-    pytest.skip(f"values pinned at XLA backend optimisation levels {sorted(expect)}, not {level}")
-  assert _run(agent, overrides) == expect[level]
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow if n in SLOW else ()) for n in CASES])
+def test_short_run_gives_the_pinned_metrics_and_state(name):
+  agent, overrides = CASES[name]
+  got = _run(agent, overrides)
+  if os.environ.get("PIN_WRITE"):
+    PINS.mkdir(exist_ok=True)
+    np.savez_compressed(PINS / f"{name}.npz", **got)
+  assert mismatches(got, _pinned(name)) == []
+  # The readable part: each chunk's training steps and greedy evaluation return (as pinned on the AMD machine).
+  assert got["metrics['steps']"].tolist() == READABLE[name]["steps"]
+  np.testing.assert_allclose(got["metrics['eval_return']"], READABLE[name]["eval_return"], rtol=1e-6)
+
+
+def test_the_same_run_twice_gives_the_same_bits():
+  """Bit-exact where it holds on every machine: one program, run twice, gives the same bits."""
+  first, second = _run(ppo, PPO_PARITY), _run(ppo, PPO_PARITY)
+  assert mismatches(second, first, atol=0.0, rtol=0.0) == []
+
+
+@PINNED_HERE
+@pytest.mark.slow
+def test_the_pins_see_a_small_change():
+  """The tolerance is far below what a change of behaviour does: a learning rate 1.01x the pinned one."""
+  got = _run(ppo, PPO_PARITY + ("ppo.learning_rate=1.01e-4",))
+  assert config.load(None, PPO_PARITY).ppo.learning_rate == 1e-4
+  bad = mismatches(got, _pinned("ppo_parity"))
+  assert len(bad) >= 10, bad  # the value net's first layer, Adam's moments, the losses (12 leaves on the Xeon)
+  assert mismatches(got, _pinned("ppo_parity"), atol=ATOL * 10, rtol=RTOL * 10) != []  # even at 10x the tolerance

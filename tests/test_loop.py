@@ -29,6 +29,8 @@ Another explicit `--xla_backend_optimization_level` in XLA_FLAGS is compared wit
 
 import functools
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import jax
@@ -173,3 +175,23 @@ def test_the_pins_see_a_small_change():
   bad = mismatches(got, _pinned("ppo_parity"))
   assert len(bad) >= 10, bad  # the value net's first layer, Adam's moments, the losses (12 leaves on the Xeon)
   assert mismatches(got, _pinned("ppo_parity"), atol=ATOL * 10, rtol=RTOL * 10) != []  # even at 10x the tolerance
+
+
+@PINNED_HERE
+@pytest.mark.slow
+def test_the_pins_hold_on_another_code_path():
+  """The PPO parity pin, run again with XLA:CPU capped at SSE4.2 (another code path on any x86-64 CPU:
+  it changes this run's bits on the Xeon), so that a pin that holds on one CPU's code path alone is
+  caught here before it lands."""
+  flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "max_isa" not in f)
+  env = {**os.environ, "XLA_FLAGS": f"{flags} --xla_cpu_max_isa=SSE4_2".strip()}
+  test = f"{__file__}::test_short_run_gives_the_pinned_metrics_and_state[ppo_parity]"
+  proc = subprocess.run(
+    [sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p", "no:cacheprovider", test],
+    env=env,
+    capture_output=True,
+    text=True,
+    timeout=900,
+  )
+  assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+  assert "1 passed" in proc.stdout

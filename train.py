@@ -22,15 +22,22 @@ def main(argv=None):
   parser.add_argument(
     "--distributed",
     action="store_true",
-    help="several hosts: call jax.distributed.initialize() (cluster auto-detection) first",
+    help="several processes or hosts: call jax.distributed.initialize() first (SLURM, Open MPI and other "
+    "clusters are detected; elsewhere give the three options below); docs/training.md",
   )
+  parser.add_argument("--coordinator", default=None, help="with --distributed: host:port of process 0")
+  parser.add_argument("--num-processes", type=int, default=None, help="with --distributed: how many processes")
+  parser.add_argument("--process-id", type=int, default=None, help="with --distributed: this process's index")
   parser.add_argument("overrides", nargs="*", help="key=value, e.g. starts.ratio=0.2 ppo.num_envs=64")
   args = parser.parse_args(argv)
 
+  given = {"--coordinator": args.coordinator, "--num-processes": args.num_processes, "--process-id": args.process_id}
+  if not args.distributed and any(v is not None for v in given.values()):
+    parser.error(f"{', '.join(k for k, v in given.items() if v is not None)}: only with --distributed")
   if args.distributed:
     import jax
 
-    jax.distributed.initialize()
+    jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
   from mjx_starts import checkpoint, config, plots, runner, summary
 
   try:
@@ -45,6 +52,8 @@ def main(argv=None):
     parser.exit(3, f"stopped: {e}\n")
   except checkpoint.CheckpointError as e:
     parser.exit(5, f"resume: {e}\n")
+  if args.distributed and jax.process_index() != 0:
+    return  # process 0 writes the run folder and reports
   print(f"done in {wall:.0f} s: {folder}/metrics.jsonl")
   table = summary.arms(plots.load(os.path.join(folder, "metrics.jsonl")))
   if table:

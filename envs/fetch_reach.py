@@ -46,6 +46,8 @@ import mujoco
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from envs import placement
+
 _XML = os.path.join(os.path.dirname(__file__), "fetch_reach.xml")
 
 
@@ -70,7 +72,7 @@ class ReachBase(Env):
 
   def __init__(self, xml: str, n_substeps: int, action_scale: float, distance_threshold: float, num_goal_draws: int):
     self.mj_model = mujoco.MjModel.from_xml_path(xml)
-    self.sys = mjx.put_model(self.mj_model)
+    self.sys = placement.put_model(self.mj_model)
     self.n_substeps = n_substeps
     self.action_scale = action_scale
     self.distance_threshold = distance_threshold

@@ -32,6 +32,8 @@ import mujoco
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from envs import placement
+
 _XML = os.path.join(os.path.dirname(__file__), "point_mass.xml")
 
 
@@ -53,7 +55,7 @@ class PointMass(Env):
     self.mj_model = mujoco.MjModel.from_xml_path(_XML)
     if damping is not None:
       self.mj_model.dof_damping[:] = damping
-    self.sys = mjx.put_model(self.mj_model)
+    self.sys = placement.put_model(self.mj_model)
     self._sparse, self._threshold, self._n_frames = sparse, threshold, n_frames
     self._start = jnp.zeros(2) if start is None else jnp.asarray(start, jnp.float32)
     self._goal = jnp.zeros(2) if goal is None else jnp.asarray(goal, jnp.float32)

@@ -68,6 +68,8 @@ import mujoco
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from envs import placement
+
 _XML = os.path.join(os.path.dirname(__file__), "thrower.xml")
 _G = 9.81
 
@@ -89,7 +91,7 @@ class Thrower(Env):
     reset_noise: float = 0.02,
   ):
     self.mj_model = mujoco.MjModel.from_xml_path(_XML)
-    self.sys = mjx.put_model(self.mj_model)
+    self.sys = placement.put_model(self.mj_model)
     self.n_substeps = n_substeps
     self.ctrl_cost = ctrl_cost
     self.cos_release = float(jnp.cos(release_angle))

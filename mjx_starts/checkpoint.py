@@ -57,7 +57,15 @@ class CorruptCheckpoint(CheckpointError):
 def _checkpointer():
   import orbax.checkpoint as ocp  # lazy: runs that write no checkpoints never need orbax
 
-  return ocp.StandardCheckpointer()
+  if jax.process_count() == 1:
+    return ocp.StandardCheckpointer()
+  # Under `jax.distributed` the runner has process 0 save host copies of the whole state and every process
+  # restore by itself, so orbax must neither wait for the other processes nor leave the writing to one.
+  me = jax.process_index()
+  alone = ocp.options.MultiprocessingOptions(
+    primary_host=me, active_processes={me}, barrier_sync_key_prefix=f"mjx_starts_process_{me}"
+  )
+  return ocp.StandardCheckpointer(multiprocessing_options=alone)
 
 
 def steps(directory: str) -> list[int]:

@@ -61,6 +61,8 @@ def build(cfg):
   algo, init, chunk = _compiled(
     dataclasses.replace(cfg, name="", seed=0, checkpoint_every=0, chunk_timeout=None), len(labels)
   )
+  # Host arrays: under `jax.distributed` every process passes the same values, which jit places on its mesh.
+  keys, ratios = np.asarray(keys), np.asarray(ratios)
   return algo, lambda: init(keys, ratios), chunk, labels
 
 
@@ -159,6 +161,38 @@ def _check_finite(metrics: dict, step: int):
       )
 
 
+def _gather(tree):
+  """Host (numpy) copies of `tree`'s whole values: `jax.device_get` in one process; under
+  `jax.distributed`, an all-gather that every process must join."""
+  if jax.process_count() == 1:
+    return jax.device_get(tree)
+  from jax.experimental import multihost_utils
+
+  return multihost_utils.process_allgather(tree, tiled=True)
+
+
+def _barrier(name: str):
+  """Under `jax.distributed`, wait until every process gets here; nothing in one process."""
+  if jax.process_count() > 1:
+    from jax.experimental import multihost_utils
+
+    multihost_utils.sync_global_devices(name)
+
+
+def _restore(ckpt_dir: str, state, main: bool):
+  """The newest intact checkpoint, placed as `state` is. Under `jax.distributed` process 0 restores first
+  (it alone moves an unreadable checkpoint aside and reports), then the others read what it chose."""
+  shardings = jax.tree.map(lambda x: x.sharding, state)
+  template = _gather(state)
+  log = (lambda line: print(f"resume: {line}", file=sys.stderr)) if main else (lambda line: None)
+  if main:
+    restored, start = checkpoint.restore(ckpt_dir, template, log=log)
+  _barrier("mjx_starts restore")
+  if not main:
+    restored, start = checkpoint.restore(ckpt_dir, template, log=log)
+  return jax.tree.map(jax.device_put, restored, shardings), start
+
+
 def run(
   cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None, progress: bool = True
 ) -> tuple[str, float]:
@@ -166,28 +200,34 @@ def run(
 
   Each chunk runs under `watchdog.guard`: one that does not return within `cfg.chunk_timeout`
   (default: see `watchdog.limit`) ends the process with a report and exit code `watchdog.EXIT_CODE`.
+
+  Under `jax.distributed` (`train.py --distributed`) every process runs this with the same `cfg`; the
+  sweep is sharded over all processes' devices, and process 0 alone writes the run folder (config,
+  metrics, TensorBoard, checkpoints of the whole state, gathered from all processes, and the curves),
+  which must be on a file system every process reads, for `--resume`.
   """
+  main = jax.process_index() == 0
   folder = os.path.join(out_dir, cfg.name)
   ckpt_dir = os.path.join(folder, "checkpoints")
-  os.makedirs(folder, exist_ok=True)
-  with open(os.path.join(folder, "config.yaml"), "w") as f:
-    yaml.safe_dump(config_lib.to_dict(cfg), f, sort_keys=False)
+  metrics_path = os.path.join(folder, "metrics.jsonl")
+  if main:
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, "config.yaml"), "w") as f:
+      yaml.safe_dump(config_lib.to_dict(cfg), f, sort_keys=False)
 
   algo, init, chunk, labels = build(cfg)
   state = init()
   start = 0
-  metrics_path = os.path.join(folder, "metrics.jsonl")
   if resume and checkpoint.steps(ckpt_dir):
-    shardings = jax.tree.map(lambda x: x.sharding, state)
-    state, start = checkpoint.restore(ckpt_dir, state, log=lambda line: print(f"resume: {line}", file=sys.stderr))
-    state = jax.tree.map(jax.device_put, state, shardings)
-    _truncate_metrics(metrics_path, start)
-  elif os.path.exists(metrics_path):
+    state, start = _restore(ckpt_dir, state, main)
+    if main:
+      _truncate_metrics(metrics_path, start)
+  elif main and os.path.exists(metrics_path):
     os.remove(metrics_path)
 
   end = algo.num_chunks if max_chunks is None else min(algo.num_chunks, start + max_chunks)
-  writer = _tensorboard(folder)
-  bar = _progress(progress, total=algo.num_chunks, initial=start, desc=cfg.name)
+  writer = _tensorboard(folder) if main else None
+  bar = _progress(progress and main, total=algo.num_chunks, initial=start, desc=cfg.name)
   t0 = time.time()
   first_chunk_s = None
   try:
@@ -198,20 +238,24 @@ def run(
       t_chunk = time.time()
       with watchdog.guard(watchdog.limit(first_chunk_s, cfg.chunk_timeout), what, lambda: _last_checkpoint(ckpt_dir)):
         state, m = chunk(state)
-        m = jax.device_get(m)
+        m = _gather(m)
       first_chunk_s = first_chunk_s if first_chunk_s is not None else time.time() - t_chunk
       step = int(np.max(m["steps"]))
       _check_finite(m, step)
-      with open(metrics_path, "a") as f:
-        for i, label in enumerate(labels):
-          row = {"chunk": c + 1, **label, **{k: float(v[i]) for k, v in m.items()}}
-          f.write(json.dumps(row) + "\n")
+      if main:
+        with open(metrics_path, "a") as f:
+          for i, label in enumerate(labels):
+            row = {"chunk": c + 1, **label, **{k: float(v[i]) for k, v in m.items()}}
+            f.write(json.dumps(row) + "\n")
       if writer is not None:
         for k, v in m.items():
           writer.add_scalar(k, float(np.mean(v)), step)
         writer.flush()
       if cfg.checkpoint_every and ((c + 1) % cfg.checkpoint_every == 0 or c + 1 == end):
-        checkpoint.save(ckpt_dir, c + 1, state)
+        whole = _gather(state)
+        if main:
+          checkpoint.save(ckpt_dir, c + 1, whole)
+        _barrier(f"mjx_starts checkpoint {c + 1}")
       if bar is not None:
         shown = {k: f"{np.mean(m[k]):.3g}" for k in ("eval_return", "eval_success") if k in m}
         bar.set_postfix(step=step, **shown)
@@ -221,7 +265,7 @@ def run(
       bar.close()
     if writer is not None:
       writer.close()
-  if os.path.exists(metrics_path):
+  if main and os.path.exists(metrics_path):
     from mjx_starts import plots
 
     plots.curves(metrics_path, os.path.join(folder, "curves.png"), title=f"{cfg.name} ({cfg.env}, {cfg.agent})")

@@ -21,6 +21,8 @@ from envs import brax_compat as _brax_compat  # noqa: E402  (after the XLA flags
 
 _brax_compat.install_on_import()  # Brax 0.14's trainers call jax.device_put_replicated, which JAX 0.10 removed
 
+from envs import maze as _maze  # noqa: E402  (maps and time limits only: numpy, no MuJoCo or JAX)
+
 # name -> (module, class, time limit T, constructor kwargs)
 _REGISTRY = {
   "point_mass": ("envs.point_mass", "PointMass", 50, {}),
@@ -47,6 +49,17 @@ _REGISTRY = {
   # the goal further from the cup and Gym's torque cost: random hits 7x rarer (envs/thrower.py, "Variants")
   "thrower_hard": ("envs.thrower", "Thrower", 100, {"goal_center": (0.55, -0.10), "ctrl_cost": 2e-3}),
 }
+# Gymnasium-Robotics' sparse PointMaze_{UMaze,Medium,Large}-v3 with their time limits (envs/point_maze.py), and
+# the hard variants: start and goal fixed in the maze's farthest pair of cells (envs/maze.py, HARD_CELLS)
+for _name, _length in _maze.EPISODE_LENGTH.items():
+  _start, _goal = _maze.HARD_CELLS[_name]
+  _REGISTRY[f"point_maze_{_name}"] = ("envs.point_maze", "PointMaze", _length, {"maze": _name})
+  _REGISTRY[f"point_maze_{_name}_hard"] = (
+    "envs.point_maze",
+    "PointMaze",
+    _length,
+    {"maze": _name, "start_cell": _start, "goal_cell": _goal},
+  )
 # The difficulty dial (docs/dial.md): per base env, settings in declared order of difficulty, from the most to
 # the least frequent goal touches of a uniform-random policy (`python benchmarks/env_speed.py --rates --envs
 # dial`). Each is a registry name: the base env's entry with these constructor kwargs on top. Every setting

@@ -105,7 +105,7 @@ def main(argv=None) -> int:
   idx = np.unique(np.minimum(idx.astype(int), end - 1))
   picked = jax.tree.map(lambda x: x[idx], states)
   try:
-    images = frames(env, picked, args.width, args.height)
+    images = frames(env, picked, args.width, args.height, camera=getattr(env, "camera", "side"))
   except RuntimeError as e:
     print(e, file=sys.stderr)
     return 1

@@ -12,6 +12,7 @@ state).
     python benchmarks/env_speed.py --rates                  # random/zero-policy success rates, no timing
     python benchmarks/env_speed.py --rates --envs fetch_reach_joints
     python benchmarks/env_speed.py --rates --envs dial --json rates.json   # every setting of envs.DIAL
+    python benchmarks/env_speed.py --rates --envs mazes     # the PointMazes and their hard variants
     python benchmarks/env_speed.py --rates --envs mypkg.tasks:make_task    # your own env (`make_env`)
 
 Time per call of ``--steps`` steps: the median of ``--repeats`` calls after a warm-up call that
@@ -104,9 +105,9 @@ def brax_substeps(env) -> int:
 
 
 def success_rates(names, num_episodes: int, chunk: int = 512, policies=("random", "zero")) -> dict:
-  """Random- and zero-policy episode success rates (FetchReach, FetchReachJoints: success at the last
-  of 50 steps, and the share of episodes that touch the goal region at any step; Thrower: a goal hit
-  within 100 steps), printed and returned as ``{name: {policy: {"episodes", "end", "touch"}}}`` (shares;
+  """Random- and zero-policy episode success rates (FetchReach, FetchReachJoints, the PointMazes: success
+  at the last of the T steps, and the share of episodes that touch the goal region at any step; Thrower:
+  a goal hit within 100 steps), printed and returned as ``{name: {policy: {"episodes", "end", "touch"}}}`` (shares;
   Thrower has no "touch")."""
   out = {}
   for name in names:
@@ -146,10 +147,12 @@ def success_rates(names, num_episodes: int, chunk: int = 512, policies=("random"
 
 
 def env_names(spec: str) -> list:
-  """Comma-separated env names; ``dial`` stands for every setting of ``envs.DIAL``, in its order."""
+  """Comma-separated env names; ``dial`` stands for every setting of ``envs.DIAL``, in its order, ``mazes``
+  for every PointMaze (``envs.MAZE_NAMES``)."""
   import envs
 
-  return [n for part in spec.split(",") for n in (envs.DIAL_NAMES if part == "dial" else (part,))]
+  groups = {"dial": envs.DIAL_NAMES, "mazes": envs.MAZE_NAMES}
+  return [n for part in spec.split(",") for n in groups.get(part, (part,))]
 
 
 def main(argv=None) -> int:
@@ -162,10 +165,12 @@ def main(argv=None) -> int:
   p.add_argument("--rates", action="store_true", help="print random/zero-policy success rates and exit")
   p.add_argument("--episodes", type=int, default=4096, help="episodes per policy for --rates")
   p.add_argument("--json", default=None, help="with --rates: also write the rates to this JSON file")
+  p.add_argument("--policies", default="random,zero", help="with --rates: the policies to run (random, zero)")
   args = p.parse_args(argv)
 
   if args.rates:
-    rates = success_rates([n for n in env_names(args.envs) if n != "halfcheetah"], args.episodes)
+    names = [n for n in env_names(args.envs) if n != "halfcheetah"]
+    rates = success_rates(names, args.episodes, policies=tuple(args.policies.split(",")))
     if args.json:
       with open(args.json, "w") as f:
         json.dump(rates, f, indent=1)

@@ -51,6 +51,7 @@ _REGISTRY = {
 }
 # Gymnasium-Robotics' sparse PointMaze_{UMaze,Medium,Large}-v3 with their time limits (envs/point_maze.py), and
 # the hard variants: start and goal fixed in the maze's farthest pair of cells (envs/maze.py, HARD_CELLS)
+MAZE_NAMES = tuple(f"point_maze_{m}{v}" for m in _maze.EPISODE_LENGTH for v in ("", "_hard"))
 for _name, _length in _maze.EPISODE_LENGTH.items():
   _start, _goal = _maze.HARD_CELLS[_name]
   _REGISTRY[f"point_maze_{_name}"] = ("envs.point_maze", "PointMaze", _length, {"maze": _name})

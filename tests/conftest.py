@@ -48,6 +48,7 @@ HEAVY_FIRST = (
   "test_fetch_reach.py",  # ~32
   "test_buffers.py",  # ~31
   "test_thrower.py",  # ~27
+  "test_point_maze.py",  # ~25 (measured loaded, 2026-12-21)
   "test_loop.py",  # ~27
   "test_fetch_reach_joints.py",  # ~25
   "test_sum_tree.py",  # ~12

@@ -60,6 +60,13 @@ def test_point_mass_restore_is_bit_exact_and_needs_the_episode_state():
   assert _differs(original, no_info)
 
 
+@pytest.mark.slow  # ~20 s of CPU compiling MJX steps with wall contacts (58 s loaded): CI runs it, make test does not
+def test_point_maze_restore_is_bit_exact():
+  """PointMaze's wall contacts go through the constraint solver, warm-started from qacc_warmstart."""
+  original, (full,) = _replays(envs.make("point_maze_umaze"), [()])
+  _assert_same(original, full)
+
+
 @pytest.mark.slow  # ~35-70 s of compiling Brax's halfcheetah: CI runs it (make test-all), make test does not
 def test_brax_halfcheetah_restore_is_bit_exact_and_needs_warmstart_and_link_state():
   original, (full, no_warm, no_x) = _replays(envs.make("halfcheetah"), [(), ("qacc_warmstart",), ("x", "xd")])

@@ -2,7 +2,8 @@
 
 `make(name, **kwargs)` builds an env; its attribute `env.episode_length` is its time limit T, enforced
 as a truncation by `mjx_starts.restarts` (envs never truncate themselves, as in Brax). `DIAL` names the
-difficulty dial's settings (harder and harder FetchReach and PointMass, docs/dial.md), `DIAL_NAMES` all.
+difficulty dial's settings (harder and harder FetchReach and PointMass, docs/dial.md), `DIAL_NAMES` all;
+`MAZE_NAMES` the PointMazes and their hard variants (envs/point_maze.py).
 Importing `envs` sets the XLA:CPU flags when JAX has not started yet and keeps MJX's import quiet
 (`envs.xla_cpu`), so vmapped MJX is fast from a user's own script too, and gives JAX the
 ``device_put_replicated`` that Brax's trainers call (`envs.brax_compat`).

@@ -105,6 +105,7 @@ def test_reset_draws_goal_and_start_cells_as_the_real_env():
   qpos, goal = np.asarray(s.pipeline_state.qpos), np.asarray(s.info["goal"])
   np.testing.assert_array_equal(np.asarray(s.obs), np.concatenate([qpos, np.zeros_like(qpos), goal], 1))
   start_cells, goal_cells = _cells(qpos), _cells(goal)
+  np.testing.assert_array_equal(np.asarray(ENV.cell(jnp.asarray(qpos))), start_cells)  # the env's own cell map
   assert not maze.grid("umaze")[tuple(start_cells.T)].any() and not maze.grid("umaze")[tuple(goal_cells.T)].any()
   assert not (start_cells == goal_cells).all(1).any()
   assert len({tuple(c) for c in goal_cells}) == 7 and len({tuple(c) for c in start_cells}) == 7

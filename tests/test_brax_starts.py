@@ -62,10 +62,16 @@ def _wrap(cfg, env_name="point_mass_far", **kw):
   return brax_starts.wrap_env_fn(cfg, **kw)(envs.make(env_name), episode_length=T)
 
 
-def test_ratio_0_with_brax_reset_rule_steps_and_trains_bit_exactly_as_brax_own_wrapper():
+def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_and_trains_as_brax_own_wrapper():
   """With Brax's reset rule (the first state again), ratio 0 and no buffer, the wrapped env is Brax's own:
   30 steps of 8 envs with resets by time limit and by termination give the same states bit for bit, and
-  Brax's PPO through either wrapper, same seed, ends at the same parameters and normaliser bit for bit."""
+  Brax's PPO through either wrapper, same seed, ends at the same parameters and normaliser to float32
+  rounding (integers exactly). Why not bits there: the two training programs differ (ours carries the
+  restart's ops at ratio 0), so XLA fuses PPO's update around the env step differently; on one host
+  device (the suite's since 2026-12-21; before, `import mjx_starts` had silently given it one per core)
+  they differ by at most 1.1e-7 of a leaf's largest magnitude on the Xeon (XLA level 0; bit for bit at the
+  default level); 1e-5 is allowed. A wrong reset or step changes the rollouts, and with them every
+  parameter, by orders of magnitude more."""
   env = envs.make("point_mass", start=(0.97, 0.0), start_noise=0.02)  # pushed right, it terminates in a few steps
   actions = jax.random.uniform(jax.random.PRNGKey(1), (30, 8, 2), minval=-1, maxval=1).at[:, :4, 0].set(1.0)
 
@@ -91,7 +97,12 @@ def test_ratio_0_with_brax_reset_rule_steps_and_trains_bit_exactly_as_brax_own_w
   _, ours, _ = brax_ppo.train(env, wrap_env_fn=brax_starts.wrap_env_fn(restarts.Config(), originals="first"), **PPO_KW)
   assert jax.tree.structure(theirs) == jax.tree.structure(ours)
   for a, b in zip(jax.tree.leaves(theirs), jax.tree.leaves(ours)):
-    np.testing.assert_array_equal(np.asarray(a), np.asarray(b), strict=True)
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.dtype == b.dtype and a.shape == b.shape
+    if a.dtype.kind == "f":
+      np.testing.assert_allclose(b, a, rtol=0, atol=1e-5 * float(np.max(np.abs(a), initial=0.0)))  # of the leaf
+    else:
+      np.testing.assert_array_equal(b, a)
 
 
 # A wrapped scan of its own compiles (~20 s): CI runs it (make test-all); make test covers the restart in test_restarts.

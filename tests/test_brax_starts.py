@@ -262,8 +262,10 @@ PMAP_SCRIPT = textwrap.dedent("""
 
 @pytest.mark.slow
 def test_under_brax_pmap_on_two_devices_each_device_keeps_its_own_buffer():
-  env = {**os.environ, "MJX_STARTS_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu"}
-  env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split() if "device_count" not in f)
+  # Two host devices as a Brax user has them (importing envs or mjx_starts leaves the device count alone).
+  env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+  flags = [f for f in env.get("XLA_FLAGS", "").split() if "device_count" not in f]
+  env["XLA_FLAGS"] = " ".join(flags + ["--xla_force_host_platform_device_count=2"])
   proc = subprocess.run([sys.executable, "-c", PMAP_SCRIPT], env=env, capture_output=True, text=True, timeout=900)
   assert proc.returncode == 0, proc.stderr[-3000:]
   out = json.loads(proc.stdout.split("RESULT")[-1])

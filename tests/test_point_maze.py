@@ -178,6 +178,11 @@ def test_a_full_push_never_passes_a_wall():
 
 
 def test_steps_are_deterministic_and_match_the_native_replica():
+  """MJX (float32) against native MuJoCo (float64), step for step. Positions agree within 1e-5 (worst seen:
+  1.5e-6); velocities within 1e-3: a ball pressed into a wall rests on a soft contact whose float32 force
+  differs from the float64 one, and the velocity it leaves differs by up to 2.05e-4 (an AMD EPYC at XLA
+  levels 0 and default, and CI's machine, where 2e-4 failed), 5x under the bound; 1e-3 is still 0.02 % of the
+  5.0 velocity clip, so a wrong wall, gain or frame skip breaks it by orders of magnitude."""
   s, actions, first, second = _rollout()
   for a, b in zip(first, second):
     np.testing.assert_array_equal(a, b)
@@ -186,5 +191,8 @@ def test_steps_are_deterministic_and_match_the_native_replica():
   for k in range(N_NEAR + N_PUSH + N_RANDOM):
     native.reset(start=np.asarray(s.pipeline_state.qpos[k]), goal=np.asarray(s.info["goal"][k]))
     out = [native.step(a) for a in np.asarray(actions[:, k])]
-    np.testing.assert_allclose(np.stack([o for o, _, _ in out]), obs[:, k], atol=2e-4)
+    native_obs = np.stack([o for o, _, _ in out])
+    np.testing.assert_allclose(native_obs[:, :2], obs[:, k, :2], atol=1e-5)  # position
+    np.testing.assert_allclose(native_obs[:, 2:4], obs[:, k, 2:4], atol=1e-3)  # velocity
+    np.testing.assert_array_equal(native_obs[:, 4:], obs[:, k, 4:])  # goal
     np.testing.assert_array_equal(np.array([r for _, r, _ in out], np.float32), reward[:, k])

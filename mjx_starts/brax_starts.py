@@ -60,7 +60,7 @@ import jax.numpy as jnp
 from brax.envs.base import State, Wrapper
 from brax.envs.wrappers import training as brax_training
 
-from mjx_starts import restarts, snapshot
+from mjx_starts import restarts, rules
 
 ORIGINALS = ("fresh", "first")
 _OURS_INFO = ("starts", "starts_buffer", "starts_steps", "starts_next_steps")
@@ -72,12 +72,9 @@ def check(cfg: restarts.Config, originals: str = "fresh") -> None:
   """Raise a `ValueError` naming the field if the wrapper cannot realise `cfg` and `originals`."""
   if not isinstance(cfg, restarts.Config):
     raise ValueError(f"starts: got {type(cfg).__name__}; allowed: a mjx_starts.restarts.Config")
-  if cfg.buffer == "flat" and cfg.prioritized:
-    raise ValueError(
-      "starts.prioritized: got true; allowed: false (a uniform flat buffer), or starts.buffer 'episodic': a "
-      "TD-prioritized flat buffer needs the agent's TD errors, which Brax's trainers do not hand to the env "
-      "(mjx_starts' own ppo and ddpg do)"
-    )
+  refusal = rules.get(cfg.buffer).refusal(cfg)
+  if refusal is not None:
+    raise ValueError(refusal)
   if originals not in ORIGINALS:
     raise ValueError(f"originals: got {originals!r}; allowed: {', '.join(ORIGINALS)}")
 
@@ -125,8 +122,8 @@ class StartsWrapper(Wrapper):
     self._restarters = {}
     self._stepped = False
 
-  def restarter(self, num_envs: int):
-    """The `restarts.Restarter` (and its buffer namespace) of `num_envs` envs, the envs on one device."""
+  def restarter(self, num_envs: int) -> restarts.Restarter:
+    """The `restarts.Restarter` (its rule and buffer) of `num_envs` envs, the envs on one device."""
     if num_envs not in self._restarters:
       if self.cfg.mode == "slots":
         try:
@@ -151,12 +148,12 @@ class StartsWrapper(Wrapper):
       )
     state = self.env.reset(rng)
     n = rng.shape[0]
-    restarter, buffer = self.restarter(n)
+    restarter = self.restarter(n)
     k_pool, k_book = jax.random.split(jax.random.fold_in(rng[0], 0x57A27))
     info = dict(state.info)
     info["starts"] = restarter.init_from(None, k_pool, k_book)
     row = jax.tree.map(lambda x: x[0], self._raw(state))
-    info["starts_buffer"] = jnp.zeros(()) if buffer is None else buffer.init(restarter.example_item(env_state=row))
+    info["starts_buffer"] = restarter.init_buffer(env_state=row)
     info["starts_steps"] = jnp.zeros((), jnp.int32)
     info["starts_next_steps"] = jnp.zeros(n, jnp.float32)
     if self.originals == "first":
@@ -173,7 +170,7 @@ class StartsWrapper(Wrapper):
     info = dict(state.info)
     book, buf, count, next_steps = (info.pop(k) for k in _OURS_INFO)
     metrics = {k: v for k, v in state.metrics.items() if k not in _OURS_METRICS}
-    restarter, buffer = self.restarter(book.t.shape[0])
+    restarter = self.restarter(book.t.shape[0])
     # As Brax's AutoResetWrapper: the step counter of an env that was done starts its new episode now.
     info["steps"] = jnp.where(state.done > 0, next_steps, info["steps"])
     state = state.replace(info=info, metrics=metrics, done=jnp.zeros_like(state.done))
@@ -181,10 +178,7 @@ class StartsWrapper(Wrapper):
     nstate = self.env.step(state, action)
     done = nstate.done > 0
 
-    if self.cfg.buffer == "flat":
-      items = {"snap": snapshot.take(self.unwrapped, pre), "t": book.t}
-      feed = (count // book.t.shape[0]) % self.cfg.store_every == 0
-      buf = jax.lax.cond(feed, lambda b: buffer.add(b, items), lambda b: b, buf)
+    buf = restarter.rule.feed_step(buf, pre, book.t, count)
     buffered = book.from_buffer.astype(jnp.float32)  # of the episode this step belongs to
     book, buf = restarter.record(book, pre, nstate.reward, done, buf)
     count = count + book.t.shape[0]
@@ -200,7 +194,8 @@ class StartsWrapper(Wrapper):
       start = restarts.merge(starts.from_buffer, start, first)
     new = restarts.merge(done, start, current)
     info = {**nstate.info, **new["info"]}
-    fill = jnp.broadcast_to(buffer.size(buf).astype(jnp.float32) if buffer is not None else 0.0, buffered.shape)
+    size = restarter.rule.size(buf).astype(jnp.float32) if restarter.rule.has_buffer else 0.0
+    fill = jnp.broadcast_to(size, buffered.shape)
     ours = {"starts_buffered_per_step": buffered, "starts_fill_per_step": fill}
     if "success" in self._raw_metrics:  # an episode's sum of it is 1 when its last step succeeded
       ours["success_at_end"] = nstate.metrics["success"] * done

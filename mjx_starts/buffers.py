@@ -2,11 +2,12 @@
 
 Each is a factory returning a NamedTuple of pure functions over an explicit state pytree
 (optax / flashbax style). Sizes and options are static (validated once by the factory and bound to
-the functions); the state holds only arrays. The episodic buffer's functions are also module-level
-(``episodic_init``, ``episodic_add_trajectories``, ``episodic_sample``, ...), taking the state and
-their options explicitly. Items are arbitrary pytrees (e.g. simulator snapshots), stored with
-extra leading axes. Every function is fixed-shape and safe under ``jax.jit`` and ``jax.vmap``
-(vmap the state and the key to run one buffer per seed).
+the functions); the state holds only arrays. The functions are also module-level, taking the state and
+their options explicitly: the flat buffer's in `mjx_starts.flat_buffer` (``flat_init``, ``flat_add``, ...;
+re-exported here as ``flat``, ``FlatState``, ...), the episodic buffer's here (``episodic_init``,
+``episodic_add_trajectories``, ``episodic_sample``, ...). Items are arbitrary pytrees (e.g. simulator
+snapshots), stored with extra leading axes. Every function is fixed-shape and safe under ``jax.jit`` and
+``jax.vmap`` (vmap the state and the key to run one buffer per seed).
 """
 
 from __future__ import annotations
@@ -18,12 +19,14 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import schema, sum_tree
+from mjx_starts.buffer_util import check_like, leading, stack_like, validate
+from mjx_starts.flat_buffer import FLAT_ARGS, FlatBuffer, FlatState, flat, make_flat, validate_flat_args
 
 __all__ = [
   "FlatState",
   "FlatBuffer",
   "flat",
+  "make_flat",
   "FLAT_ARGS",
   "validate_flat_args",
   "EpisodicState",
@@ -42,231 +45,8 @@ __all__ = [
 
 PyTree = Any
 
-
-def _stack_like(example: PyTree, shape: tuple) -> PyTree:
-  """Zeros with ``shape`` prepended to every leaf of ``example``."""
-  return jax.tree.map(lambda x: jnp.zeros(shape + jnp.shape(x), jnp.asarray(x).dtype), example)
-
-
-def _check_like(where: str, name: str, given: PyTree, stored: PyTree, skip: int, lead: tuple) -> None:
-  """Raise ``ValueError`` unless ``given`` has the structure of ``stored`` and each leaf the shape
-  ``lead`` + the stored leaf's shape past its first ``skip`` (storage) axes. Runs at trace time."""
-  given_paths, given_def = jax.tree_util.tree_flatten_with_path(given)
-  stored_paths, stored_def = jax.tree_util.tree_flatten_with_path(stored)
-  if given_def != stored_def:
-    raise ValueError(
-      f"{where}: {name} has the structure {given_def}; expected {stored_def} (that of the example item given to init)"
-    )
-  for (path, x), (_, ref) in zip(given_paths, stored_paths):
-    expected = tuple(lead) + tuple(jnp.shape(ref)[skip:])
-    if tuple(jnp.shape(x)) != expected:
-      raise ValueError(
-        f"{where}: {name}{jax.tree_util.keystr(path)} has shape {tuple(jnp.shape(x))}; expected {expected}"
-      )
-
-
-def _leading(where: str, name: str, tree: PyTree) -> int:
-  """The leading (batch) size of the first leaf of ``tree``; a ``ValueError`` if it has none."""
-  leaves = jax.tree.leaves(tree)
-  if not leaves or jnp.ndim(leaves[0]) < 1:
-    raise ValueError(f"{where}: {name} needs a leading batch axis")
-  return int(jnp.shape(leaves[0])[0])
-
-
-# --------------------------------------------------------------------------------------------
-# Flat buffer (paper 4.3.1)
-# --------------------------------------------------------------------------------------------
-
-
-@chex.dataclass
-class FlatState:
-  """State of a flat buffer of ``capacity`` slots.
-
-  items: the item pytree with leaves [capacity, ...]. pos: int32, the next slot to write (the
-  oldest once full). count: int32, filled slots (saturates at capacity). writes: int32, items
-  added so far (wraps around at 2**31; only differences are used). max_priority: float32,
-  the largest stored priority seen (1.0 initially). tree: a ``sum_tree.SumTree`` over the
-  stored priorities (prioritized buffers), else None.
-  """
-
-  items: PyTree
-  pos: jax.Array
-  count: jax.Array
-  writes: jax.Array
-  max_priority: jax.Array
-  tree: Optional[sum_tree.SumTree]
-
-
-class FlatBuffer(NamedTuple):
-  """The pure functions of a flat buffer (see ``flat``)."""
-
-  init: Callable[[PyTree], FlatState]
-  add: Callable[..., FlatState]
-  sample: Callable[[FlatState, jax.Array, int], tuple]
-  update_priorities: Callable[..., FlatState]
-  size: Callable[[FlatState], jax.Array]
-  can_sample: Callable[[FlatState], jax.Array]
-  priority: Callable[[jax.Array], jax.Array]
-  current: Callable[[FlatState, jax.Array, jax.Array], jax.Array]
-
-
-FLAT_ARGS = {"capacity": dict(low=1), "alpha": dict(low=0.0), "eps": dict(above=0.0)}
-"""The allowed values of `flat`'s options, as `schema.field` bounds (the `starts:` config section uses them)."""
-
-
-def _validate(kind: str, limits: dict, values: dict, why: dict) -> None:
-  for name, value in values.items():
-    allowed = schema.violation(value, **limits[name])
-    if allowed is not None:
-      allowed = f"one of {allowed}" if "choices" in limits[name] else allowed
-      raise ValueError(f"{kind} buffer {name} must be {allowed}{why.get(name, '')}, got {value!r}")
-
-
-def validate_flat_args(capacity: int, alpha: float, eps: float) -> None:
-  """Raise ``ValueError`` unless `flat`'s options lie in `FLAT_ARGS`."""
-  _validate(
-    "flat",
-    FLAT_ARGS,
-    {"capacity": capacity, "alpha": alpha, "eps": eps},
-    {"eps": " (a zero priority could never be sampled)"},
-  )
-
-
-def flat(capacity: int = 20_000, prioritized: bool = False, alpha: float = 0.4, eps: float = 1e-6) -> FlatBuffer:
-  """A FIFO buffer of the ``capacity`` most recently added items (paper 4.3.1).
-
-  Sampling is uniform over filled slots, or (``prioritized``) proportional to the stored
-  priority ``p = (|delta| + eps) ** alpha`` of Schaul et al.'s proportional scheme (paper 4.3.1;
-  alpha 0.4, eps 1e-6 as the paper's Figure 4; no importance weights, since biased starts do not bias the
-  MDP's transitions).
-
-  - ``init(example_item) -> state``: ``example_item`` has no batch axis.
-  - ``add(state, items, priorities=None) -> state``: ``items`` leaves [B, ...] overwrite the
-    oldest slots in batch order. Items must have the example item's structure and, after B, its
-    leaf shapes (a ``ValueError`` at trace time names the field and both shapes). ``priorities``
-    are raw TD errors ``delta`` [B] (stored as ``p``); None stores the maximum priority seen so
-    far (1.0 in a fresh buffer). B may exceed ``capacity``: then only the last ``capacity`` items
-    survive, exactly as if added one by one. A uniform buffer ignores ``priorities``.
-  - ``sample(state, key, n) -> (items, idx, probs)``: ``n`` static; items leaves [n, ...],
-    ``idx`` [n] int32 slots, ``probs`` [n] float32 the probability each slot had per draw
-    (``1/size``, or ``p_i / sum p`` from the same float32 tree the draw used). Prioritized draws
-    are stratified (one per equal stratum of the total mass) and then randomly permuted, so
-    order carries no information. Never returns an empty slot once ``can_sample``; before that
-    the output is meaningless (check ``can_sample``).
-  - ``update_priorities(state, idx, td_errors, sampled_at=None) -> state``: ``idx`` [K],
-    ``td_errors`` [K]; duplicates: the last occurrence wins (and only the winner counts towards
-    the maximum priority); indices of empty slots and negative indices are ignored. With
-    ``sampled_at`` [K] (``state.writes`` when each index was sampled), an index whose slot has
-    been overwritten since is ignored; without it, a stale index updates the new occupant, as
-    in PER, where priorities are written back right after sampling. A no-op for a uniform buffer.
-  - ``size(state)``: filled slots; ``can_sample(state)``: ``size > 0``.
-  - ``priority(delta)``: ``(|delta| + eps) ** alpha``, the stored value.
-  - ``current(state, idx, sampled_at) -> bool [K]``: whether slot ``idx`` still holds the item it
-    held when the buffer had ``sampled_at`` writes (exact while fewer than 2**31 items were
-    added in between).
-  """
-  capacity = int(capacity)
-  validate_flat_args(capacity, alpha, eps)
-
-  def priority(delta):
-    return (jnp.abs(jnp.asarray(delta, jnp.float32)) + jnp.float32(eps)) ** jnp.float32(alpha)
-
-  def init(example_item):
-    return FlatState(
-      items=_stack_like(example_item, (capacity,)),
-      pos=jnp.zeros((), jnp.int32),
-      count=jnp.zeros((), jnp.int32),
-      writes=jnp.zeros((), jnp.int32),
-      max_priority=jnp.ones((), jnp.float32),
-      tree=sum_tree.init(capacity) if prioritized else None,
-    )
-
-  def add(state, items, priorities=None):
-    b = _leading("flat.add", "items", items)
-    _check_like("flat.add", "items", items, state.items, 1, (b,))
-    if priorities is not None and tuple(jnp.shape(priorities)) != (b,):
-      raise ValueError(f"flat.add: priorities has shape {tuple(jnp.shape(priorities))}; expected ({b},)")
-    skip = max(b - capacity, 0)  # static: items overwritten within this very batch
-    if skip:
-      items = jax.tree.map(lambda x: x[skip:], items)
-      if priorities is not None:
-        priorities = jnp.asarray(priorities)[skip:]
-    k = b - skip
-    slots = (state.pos + skip + jnp.arange(k, dtype=jnp.int32)) % capacity
-    new_items = jax.tree.map(
-      lambda buf, x: buf.at[slots].set(x.astype(buf.dtype), unique_indices=True), state.items, items
-    )
-    state = state.replace(
-      items=new_items,
-      pos=(state.pos + b) % capacity,
-      count=jnp.minimum(state.count + b, capacity),
-      writes=state.writes + jnp.int32(b),
-    )
-    if not prioritized:
-      return state
-    if priorities is None:
-      p = jnp.broadcast_to(state.max_priority, (k,))
-    else:
-      p = priority(jnp.reshape(priorities, (k,)))
-    return state.replace(
-      tree=sum_tree.set(state.tree, slots, p),
-      max_priority=jnp.maximum(state.max_priority, jnp.max(p)),
-    )
-
-  def sample(state, key, n):
-    if prioritized:
-      k_draw, k_perm = jax.random.split(key)
-      idx = jax.random.permutation(k_perm, sum_tree.sample(state.tree, k_draw, n))
-      probs = sum_tree.get(state.tree, idx) / sum_tree.total(state.tree)
-    else:
-      size = jnp.maximum(state.count, 1)
-      idx = jax.random.randint(key, (n,), 0, size, jnp.int32)
-      probs = jnp.broadcast_to(1.0 / size.astype(jnp.float32), (n,))
-    items = jax.tree.map(lambda buf: buf[idx], state.items)
-    return items, idx, probs
-
-  def update_priorities(state, idx, td_errors, sampled_at=None):
-    shape = tuple(jnp.shape(idx))
-    for name, x in (("td_errors", td_errors), ("sampled_at", sampled_at)):
-      if x is not None and tuple(jnp.shape(x)) != shape:
-        raise ValueError(
-          f"flat.update_priorities: {name} has shape {tuple(jnp.shape(x))}; expected {shape} (that of idx)"
-        )
-    if not prioritized:
-      return state
-    idx = jnp.asarray(idx, jnp.int32).reshape(-1)
-    keep = (idx >= 0) & (idx < state.count)
-    if sampled_at is not None:
-      keep &= current(state, idx, jnp.reshape(sampled_at, idx.shape))
-    idx = jnp.where(keep, idx, -1)
-    tree = sum_tree.set(state.tree, idx, priority(jnp.reshape(td_errors, idx.shape)))
-    # What was stored: a duplicate overwritten within the call was never a priority.
-    seen = jnp.max(jnp.where(idx >= 0, sum_tree.get(tree, idx), 0.0), initial=0.0)
-    return state.replace(tree=tree, max_priority=jnp.maximum(state.max_priority, seen))
-
-  def current(state, idx, sampled_at):
-    idx = jnp.asarray(idx, jnp.int32)
-    since = state.writes - jnp.asarray(sampled_at, jnp.int32)  # wrapping int32: exact below 2**31
-    pos_then = (state.pos - since % capacity) % capacity
-    # The j-th write after sampling (0-based) went to slot (pos_then + j) mod capacity.
-    return (since >= 0) & (since <= (idx - pos_then) % capacity)
-
-  def size(state):
-    return state.count
-
-  def can_sample(state):
-    return state.count > 0
-
-  return FlatBuffer(
-    init=init,
-    add=add,
-    sample=sample,
-    update_priorities=update_priorities,
-    size=size,
-    can_sample=can_sample,
-    priority=priority,
-    current=current,
-  )
+# The shared pieces: the flat buffer's module, and the helpers both buffers use.
+_stack_like, _check_like, _leading, _validate = stack_like, check_like, leading, validate
 
 
 # --------------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from typing import Optional
 
 import yaml
 
-from mjx_starts import distributions, restarts, schema
+from mjx_starts import agents, distributions, restarts, schema
 
 ConfigError = schema.ConfigError
 field = schema.field
@@ -215,7 +215,7 @@ class Config:
 
   name: str = field("default")
   env: str = field("point_mass")
-  agent: str = field("ppo", choices=("ppo", "ddpg"))
+  agent: str = field("ppo", choices=agents.AGENTS, doc="the agent (mjx_starts.agents)")
   total_steps: int = field(200_000, low=1)
   seed: int = field(0)
   num_seeds: int = field(1, low=1, doc="seeds run as one vmapped program")
@@ -253,7 +253,7 @@ class Config:
           raise ConfigError(f"ratios: got {self.ratios!r}; allowed: a list of numbers in [0, 1]")
     if self.starts.buffer == "none" and any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
       raise ConfigError("starts.ratio: a ratio > 0 needs starts.buffer 'flat' or 'episodic'")
-    num_envs = getattr(self, self.agent).num_envs
+    num_envs = agents.num_envs(self)
     if self.starts.mode == "slots":
       key = "ratios" if self.ratios is not None else "starts.ratio"
       for r in self.ratios if self.ratios is not None else (self.starts.ratio,):

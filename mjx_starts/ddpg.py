@@ -23,8 +23,9 @@ HER clips its return): with every reward in [low, high], y is clipped to [min(lo
 The TD errors ``y - Q(s, a)`` of the visited states are their
 priorities in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
 step from a buffered state, computed like the others from the rollout before this iteration's
-updates, is written back as that state's new priority (`restarts.refresh_priorities`); the episodic
-buffer lives in the restarter and needs nothing from the agent (paper 5.1.1).
+updates, is written back as that state's new priority (`restarter.feed`: the flat rule's
+`refresh_priorities`, `mjx_starts.rules.flat`); the episodic buffer lives in the restarter and needs
+nothing from the agent (paper 5.1.1).
 
 **Schedule.** One iteration collects `steps_per_update` steps from each of `num_envs` envs with the
 exploring actors, adds them to the replay buffer (a uniform `buffers.flat` FIFO on device), then
@@ -119,7 +120,7 @@ def make(cfg: Config, env) -> DDPG:
   """The DDPG of `cfg.ddpg` on `env`, with `cfg.starts`' start buffer; read top-down: the networks, the
   target and losses, parameter noise, the gradient steps, exploration, one iteration, the loop."""
   d = cfg.ddpg
-  restarter, buffer = restarts.make(cfg.starts, env, d.num_envs)
+  restarter = restarts.make(cfg.starts, env, d.num_envs)
   nets = _networks(d, env)
   obs_norm = normalize.make(d.normalize_obs, d.obs_clip, d.obs_std_floor)
   replay = buffers.flat(d.replay_capacity)
@@ -127,10 +128,40 @@ def make(cfg: Config, env) -> DDPG:
   noise = _param_noise(d, nets.actor)
   update, learn = _learner(d, nets, rules, noise, replay, obs_norm.apply)
   explorer = _explorer(d, nets, noise, obs_norm.apply, env.action_size)
-  iteration = _iteration(cfg, restarter, buffer, nets, rules, replay, obs_norm, explorer, learn)
+  iteration = _iteration(cfg, restarter, nets, rules, replay, obs_norm, explorer, learn)
 
   def act(params, stats, obs):
     return nets.actor.apply(params["actor"], obs_norm.apply(stats, obs))
+
+  init_agent, chunk_metrics = _state_fields(d, env, nets, rules, replay)
+  evaluated = lambda ts, obs, k: act(ts.params, ts.obs_stats, obs)
+  spec = loop.Spec(d.num_envs * d.steps_per_update, TrainState, init_agent, iteration, evaluated, chunk_metrics)
+  run = loop.make(cfg, env, restarter, spec)
+  return DDPG(
+    init=run.init,
+    chunk=run.chunk,
+    train=run.train,
+    iterate=run.iterate,
+    learn=learn,
+    update=update,
+    act=act,
+    value=lambda params, stats, obs, a: nets.q(params["critic"], obs_norm.apply(stats, obs), a),
+    td_target=rules.td_target,
+    q_values=nets.q_all,
+    polyak=rules.polyak,
+    perturb=noise.perturb,
+    action_distance=noise.action_distance,
+    adapt_scale=noise.adapt_scale,
+    replay=replay,
+    steps_per_iter=d.num_envs * d.steps_per_update,
+    iters_per_chunk=run.iters_per_chunk,
+    num_chunks=run.num_chunks,
+  )
+
+
+def _state_fields(d, env, nets, rules, replay):
+  """``(init_agent, chunk_metrics)``: DDPG's own fields of the training state from two keys, and what a chunk
+  reports of them."""
 
   def init_agent(k_actor, k_critic) -> dict:
     params = nets.init(k_actor, k_critic)
@@ -161,38 +192,7 @@ def make(cfg: Config, env) -> DDPG:
       "replay_fill": replay.size(ts.replay).astype(jnp.float32),
     }
 
-  run = loop.make(
-    cfg,
-    env,
-    restarter,
-    buffer,
-    d.num_envs * d.steps_per_update,
-    TrainState,
-    init_agent,
-    iteration,
-    act=lambda ts, obs, k: act(ts.params, ts.obs_stats, obs),
-    chunk_metrics=chunk_metrics,
-  )
-  return DDPG(
-    init=run.init,
-    chunk=run.chunk,
-    train=run.train,
-    iterate=run.iterate,
-    learn=learn,
-    update=update,
-    act=act,
-    value=lambda params, stats, obs, a: nets.q(params["critic"], obs_norm.apply(stats, obs), a),
-    td_target=rules.td_target,
-    q_values=nets.q_all,
-    polyak=rules.polyak,
-    perturb=noise.perturb,
-    action_distance=noise.action_distance,
-    adapt_scale=noise.adapt_scale,
-    replay=replay,
-    steps_per_iter=d.num_envs * d.steps_per_update,
-    iters_per_chunk=run.iters_per_chunk,
-    num_chunks=run.num_chunks,
-  )
+  return init_agent, chunk_metrics
 
 
 # --- the networks -----------------------------------------------------------------------------------
@@ -481,7 +481,7 @@ def _explorer(d, nets: _Nets, noise: _ParamNoise, norm, action_size: int):
 
 
 # --- one iteration: rollout with the exploring actors, replay insert, updates --------------------------
-def _iteration(cfg: Config, restarter, buffer, nets: _Nets, rules: _Rules, replay, obs_norm, explorer, learn):
+def _iteration(cfg: Config, restarter, nets: _Nets, rules: _Rules, replay, obs_norm, explorer, learn):
   d = cfg.ddpg
   norm = obs_norm.apply
 
@@ -495,7 +495,7 @@ def _iteration(cfg: Config, restarter, buffer, nets: _Nets, rules: _Rules, repla
     cut = tr["terminated"] if d.time_limit == "bootstrap" else jnp.maximum(tr["terminated"], tr["truncated"])
     obs, next_obs = norm(stats, tr["obs"]), norm(stats, tr["next_obs"])
     delta = rules.td_target(ts.target, tr["reward"], cut, next_obs) - nets.q(ts.params["critic"], obs, tr["action"])
-    buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, delta)
+    buf, refreshed = restarter.feed(buf, tr, delta)
 
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
     items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs")}

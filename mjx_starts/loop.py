@@ -25,7 +25,7 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import evaluate, normalize, restarts
+from mjx_starts import evaluate, normalize
 from mjx_starts.config import Config
 
 
@@ -57,41 +57,37 @@ def chunk_counts(cfg: Config, steps_per_iter: int) -> tuple[int, int]:
   return iters_per_chunk, num_chunks
 
 
-def make(
-  cfg: Config,
-  env,
-  restarter,
-  buffer,
-  steps_per_iter: int,
-  state_type: type,
-  init_agent: Callable[[jax.Array, jax.Array], dict],
-  iteration: Callable[[TrainState, Any], tuple],
-  act: Callable[[TrainState, jax.Array, jax.Array], jax.Array],
-  chunk_metrics: Optional[Callable[[TrainState], dict]] = None,
-) -> Loop:
-  """The loop of one agent.
+class Spec(NamedTuple):
+  """What an agent gives the loop.
 
-  Args:
-    cfg: the run's config (eval schedule, total steps, start settings).
-    env: the environment (evaluation resets it from its own start distribution).
-    restarter, buffer: from `restarts.make` (buffer None without a start buffer).
-    steps_per_iter: env steps one iteration collects over all envs.
-    state_type: the agent's `TrainState` subclass.
-    init_agent: ``init_agent(key_a, key_b) -> dict``, the agent's own state fields; two keys, one
-      per network (policy and value, actor and critic).
-    iteration: ``iteration(state, _) -> (state, metrics)``, one rollout and update.
-    act: ``act(state, obs, key) -> action``, the evaluated policy.
-    chunk_metrics: ``chunk_metrics(state) -> dict``, read from the state at a chunk's end; they
-      replace the chunk means of metrics of the same name.
-
-  Returns:
-    A `Loop` (see the module docstring).
+  steps_per_iter: env steps one iteration collects over all envs.
+  state_type: the agent's `TrainState` subclass.
+  init_agent: ``init_agent(key_a, key_b) -> dict``, the agent's own state fields; two keys, one per
+    network (policy and value, actor and critic).
+  iteration: ``iteration(state, _) -> (state, metrics)``, one rollout and update.
+  act: ``act(state, obs, key) -> action``, the evaluated policy.
+  chunk_metrics: ``chunk_metrics(state) -> dict``, read from the state at a chunk's end; they replace the
+    chunk means of metrics of the same name (None: none).
   """
+
+  steps_per_iter: int
+  state_type: type
+  init_agent: Callable[[jax.Array, jax.Array], dict]
+  iteration: Callable[[TrainState, Any], tuple]
+  act: Callable[[TrainState, jax.Array, jax.Array], jax.Array]
+  chunk_metrics: Optional[Callable[[TrainState], dict]] = None
+
+
+def make(cfg: Config, env, restarter, agent: Spec) -> Loop:
+  """The loop of one agent: `cfg` the run's config (eval schedule, total steps, start settings), `env` the
+  environment (evaluation resets it from its own start distribution), `restarter` from `restarts.make`
+  (its rule and start buffer) and `agent` the agent's `Spec`. Returns a `Loop` (see the module docstring)."""
+  steps_per_iter, state_type, init_agent, iteration, act, chunk_metrics = agent
   iters_per_chunk, num_chunks = chunk_counts(cfg, steps_per_iter)
 
   def init(key, ratio=None) -> TrainState:
     k_a, k_b, k_env, k_next = jax.random.split(key, 4)
-    buf = restarts.init_buffer(restarter, buffer)
+    buf = restarter.init_buffer()
     return state_type(
       **init_agent(k_a, k_b),
       obs_stats=normalize.init(env.observation_size),
@@ -113,7 +109,7 @@ def make(
       metrics.update(chunk_metrics(ts))
     key, k_eval = jax.random.split(ts.key)
     metrics.update(evaluate.evaluate(env, lambda obs, k: act(ts, obs, k), k_eval, cfg.eval.episodes))
-    metrics.update(restarts.buffer_metrics(cfg.starts, buffer, ts.start_buffer))
+    metrics.update(restarter.buffer_metrics(ts.start_buffer))
     metrics["steps"] = ts.steps
     return ts.replace(key=key), metrics
 

@@ -5,7 +5,8 @@ time limits and buffer horizons are truncations, so the TD target bootstraps fro
 observation; only terminations cut the bootstrap. The state-value TD errors of the rollout,
 ``delta = r + gamma * (1 - terminated) * V(s') - V(s)``, are also the priorities of the visited
 states in a TD-prioritized flat start buffer (paper 4.3.1), and the TD error of an episode's first
-step from a buffered state is written back as that state's new priority (`restarts.refresh_priorities`).
+step from a buffered state is written back as that state's new priority (`restarter.feed`: the flat
+rule's `refresh_priorities`, `mjx_starts.rules.flat`).
 
 Two families of settings share this file (see `mjx_starts.config.PPO`): the paper's Baselines-style
 PPO (2 x 64 tanh nets, a clipped Gaussian with a free log-std, advantages computed once per rollout)
@@ -93,24 +94,15 @@ def make(cfg: Config, env) -> PPO:
   """PPO on `env` as the shared loop's pure functions. The pieces, in the order the data flows: the
   networks, the rollout's advantages, the loss, the update (epochs of minibatches) and one iteration."""
   p = cfg.ppo
-  restarter, buffer = restarts.make(cfg.starts, env, p.num_envs)
+  restarter = restarts.make(cfg.starts, env, p.num_envs)
   nets = _networks(p, env)
   layout = _Layout.of(p)
   advantages = _advantages(p)
   loss = _loss(p, nets, advantages)
   update = _update(p, nets, layout, loss)
-  iteration = _iteration(cfg, nets, layout, advantages, update, restarter, buffer)
-  run = loop.make(
-    cfg,
-    env,
-    restarter,
-    buffer,
-    layout.batch,
-    TrainState,
-    nets.init,
-    iteration,
-    act=lambda ts, obs, k: nets.act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval),
-  )
+  iteration = _iteration(cfg, nets, layout, advantages, update, restarter)
+  act = lambda ts, obs, k: nets.act(ts.params, ts.obs_stats, obs, k, p.deterministic_eval)
+  run = loop.make(cfg, env, restarter, loop.Spec(layout.batch, TrainState, nets.init, iteration, act))
   return PPO(
     init=run.init,
     chunk=run.chunk,
@@ -284,7 +276,7 @@ def _update(p, nets: _Nets, layout: _Layout, loss_fn):
   return update
 
 
-def _iteration(cfg: Config, nets: _Nets, layout: _Layout, advantages, update, restarter, buffer):
+def _iteration(cfg: Config, nets: _Nets, layout: _Layout, advantages, update, restarter):
   """iteration(state, _) -> (state, metrics): a rollout of `unroll_length` steps from every env, its TD
   errors fed to the start buffer (paper 4.3.1), then the update."""
   p = cfg.ppo
@@ -313,7 +305,7 @@ def _iteration(cfg: Config, nets: _Nets, layout: _Layout, advantages, update, re
     if p.value_clip:
       d["v_old"] = v_old
     delta, adv, target = advantages(d, v_old, d["v_next"])
-    buf, refreshed = restarts.feed(cfg.starts, buffer, buf, tr, layout.unsegment(delta))
+    buf, refreshed = restarter.feed(buf, tr, layout.unsegment(delta))
 
     (params, opt_state), info = update(params, ts.opt_state, d, adv, target, k_upd)
     if p.obs_stats_update == "after":

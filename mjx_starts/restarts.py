@@ -31,18 +31,18 @@ few are, as sampling with replacement would), and only at the step the buffer be
 any row is marked, do they restart as original starts (horizon T, t = 0, `from_buffer` False). So
 every start flagged `from_buffer` is a restored buffered state with its own horizon and t.
 
-**Episodic bookkeeping.** With the episodic buffer, each env records its episode's states and rewards,
-and finished episodes go to `episodic.add_trajectories` with their origin (original start, or the
-class, trajectory, step and version of the buffered state they branched from), where the admission
-rule decides what is kept. The flat buffer is fed by the agent instead, since its priorities are the
-agent's TD errors: transitions carry the snapshot (`snap`) and episodic step (`t`) of each visited state,
-and, on the first step of an episode restored from the flat buffer, the buffer slot it came from
-(`start_index`, with the buffer's `writes` when it was sampled, `start_sampled_at`), so the agent can
-write that state's new TD error back as its priority (`buffers.flat(...).update_priorities`).
+**Start rules** (`mjx_starts.rules`, one file each). What a start-buffer kind stores, how it picks the
+starts of the buffered pool, what it records at each step and what it is fed is its rule's; the
+restarter holds the rule (`Restarter.rule`, from the registry by ``starts.buffer``) and its buffer. The
+episodic rule records each env's episode and offers finished ones to its buffer; the flat rule is fed by
+the agent, since its priorities are the agent's TD errors: transitions carry the snapshot (`snap`) and
+episodic step (`t`) of each visited state and, on the first step of an episode restored from the flat
+buffer, the slot it came from (`start_index`, `start_sampled_at`), so that state's new TD error is written
+back as its priority.
 
 **What agents call.** `Config` is the run config's ``starts:`` section; `make` builds the `Restarter`
-and its start-buffer namespace from it, `init_buffer` the empty start buffer, `feed` what the buffer
-takes from a rollout (refreshed priorities, then visited states) and `buffer_metrics` its statistics.
+(its rule and buffer) from it; its methods `init_buffer` (the empty start buffer), `feed` (what the rule
+takes from a rollout and its TD errors) and `buffer_metrics` (its statistics).
 """
 
 from __future__ import annotations
@@ -55,10 +55,10 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from mjx_starts import buffers, pools, schema, snapshot, sum_tree
+from mjx_starts import buffers, pools, rules, schema, snapshot
 from mjx_starts.pools import Origin, Pool
 
-BUFFERS = ("none", "flat", "episodic")
+BUFFERS = rules.RULES  # the start rules by their config name: a live mapping, so a registered rule is allowed
 MODES = ("slots", "episodes")
 
 
@@ -106,6 +106,9 @@ class Config:
   # flat buffer
   capacity: int = schema.field(20_000, **buffers.FLAT_ARGS["capacity"])
   prioritized: bool = schema.field(False)
+  priority: str = schema.field(
+    "td", doc="prioritized flat buffer: the priority formula", **buffers.FLAT_ARGS["priority"]
+  )
   alpha: float = schema.field(0.4, **buffers.FLAT_ARGS["alpha"])
   eps: float = schema.field(1e-6, **buffers.FLAT_ARGS["eps"])
   store_every: int = schema.field(1, low=1, doc="keep every k-th step of a rollout's visited states")
@@ -164,40 +167,47 @@ class Starts:
 
 
 class Restarter:
-  """Binds an env, a `Config`, a buffer namespace (from `mjx_starts.buffers`) and `num_envs`.
+  """Binds an env, a `Config`, `num_envs`, the time limit T (`episode_length`, default `env.episode_length`)
+  and the start rule `cfg.buffer` names (`rule`, from `mjx_starts.rules`) with its buffer namespace
+  (`buffer`, default: the one `cfg` configures; None without a start buffer).
 
-  Pure functions over `State`: `init(key, buffer_state)` and
-  `step(state, action, buffer_state, ratio, train_steps) -> (state, transition, buffer_state)`.
-  `step` is built from three pieces that a trainer with its own step (Brax's wrappers:
-  `mjx_starts.brax_starts`) calls the same way: `record` (episode returns and the episodic buffer's
-  trajectories), `restart` (which start each done env takes, and the pools' refresh) and `merge`.
-  `episode_length` is the time limit T (default: `env.episode_length`).
+  Pure functions over `State`: `init`, and `step(state, action, buffer_state, ratio, train_steps) ->
+  (state, transition, buffer_state)`, built from three pieces that a trainer with its own step
+  (`mjx_starts.brax_starts`) calls the same way: `record`, `restart` and `merge`. What agents call:
+  `init_buffer`, `feed` (a rollout and its TD errors, to the rule) and `buffer_metrics`.
   """
 
   def __init__(self, env, cfg: Config, num_envs: int, buffer=None, episode_length: Optional[int] = None):
-    if cfg.buffer != "none" and buffer is None:
-      raise ValueError(f"restarts.buffer is {cfg.buffer!r} but no buffer namespace was given")
     if not isinstance(num_envs, int) or num_envs < 1:
       raise ValueError(f"num_envs: got {num_envs!r}; allowed: a positive integer")
-    self.env, self.cfg, self.num_envs, self.buffer = env, cfg, num_envs, buffer
+    self.env, self.cfg, self.num_envs = env, cfg, num_envs
     self.T = int(env.episode_length if episode_length is None else episode_length)
+    kind = rules.get(cfg.buffer)
+    self.rule = kind(cfg, env, self.T, kind.make_buffer(cfg, self.T) if buffer is None else buffer)
+    self.buffer = self.rule.buffer
     self.pool_size = cfg.pool_size or num_envs
     self.refresh = min(self.pool_size, cfg.refresh or -(-self.pool_size // 8))
     self.horizon = cfg.horizon or self.T
 
-  # ----------------------------------------------------------------------------------------------
   def example_item(self, key=None, env_state=None):
-    """One unbatched buffer item of this env: {'snap': Snapshot, 't': int32} (flat) or a Snapshot.
-
-    Taken from `env_state` (one unbatched env state) when given, else from a reset. The reset is
-    jitted: called eagerly from a user's script, an MJX reset runs op by op, ~700 small compiles
-    (inside a traced function the jit is inlined)."""
+    """One unbatched buffer item (the rule's `item`) of `env_state`, or of a reset: jitted, since an MJX
+    reset run eagerly compiles op by op, ~700 small compiles (a traced caller inlines the jit)."""
     if env_state is None:
       env_state = jax.jit(self.env.reset)(jax.random.PRNGKey(0) if key is None else key)
-    snap = snapshot.take(self.env, env_state)
-    if self.cfg.buffer == "flat":
-      return {"snap": snap, "t": jnp.zeros((), jnp.int32)}
-    return snap
+    return self.rule.item(snapshot.take(self.env, env_state))
+
+  def init_buffer(self, env_state=None):
+    """An empty start-buffer state (a placeholder scalar without a buffer); items like `example_item`'s."""
+    if self.buffer is None:
+      return jnp.zeros(())
+    return self.rule.init_buffer(self.example_item(env_state=env_state))
+
+  def feed(self, buffer_state, transitions, td_errors):
+    """What the rule takes from a rollout [L, N] and its TD errors [L, N]: (buffer state, metrics)."""
+    return self.rule.feed(buffer_state, transitions, td_errors)
+
+  def buffer_metrics(self, buffer_state) -> dict:
+    return self.rule.metrics(buffer_state)
 
   def _reset(self, key, n):
     return jax.vmap(self.env.reset)(jax.random.split(key, n))
@@ -208,39 +218,23 @@ class Restarter:
 
   def init_from(self, env_state, pool_key, key) -> State:
     """The state of envs that start at `env_state` [N] (original starts); the pools drawn with `pool_key`.
-
-    `env_state` may be None: a trainer that keeps the env states itself (`mjx_starts.brax_starts`)
-    keeps only the bookkeeping here; `n` is then `num_envs`."""
-    n, p = self.num_envs, self.pool_size
-    pool_env = self._reset(pool_key, p)
+    `env_state` None: a trainer that keeps the env states itself keeps only the bookkeeping here."""
+    n = self.num_envs
+    pool_env = self._reset(pool_key, self.pool_size)
     pool = pools.originals(pool_env, self.T)
-    traj = None
-    if self.cfg.buffer == "episodic":
-      snap = snapshot.take(self.env, pool_env if env_state is None else env_state)
-      traj = {
-        "states": jax.tree.map(lambda x: jnp.zeros((n, self.T) + x.shape[1:], x.dtype), snap),
-        "rewards": jnp.zeros((n, self.T), jnp.float32),
-      }
+    traj = self.rule.init_record(pool_env if env_state is None else env_state, n)
+    z = jnp.zeros(n, jnp.int32)
     return State(
-      env=env_state,
-      t=jnp.zeros(n, jnp.int32),
-      steps=jnp.zeros(n, jnp.int32),
-      horizon=jnp.full(n, self.T, jnp.int32),
-      from_buffer=jnp.zeros(n, bool),
-      origin=Origin.original(n),
-      ep_return=jnp.zeros(n, jnp.float32),
-      traj=traj,
-      originals=pool,
-      buffered=pool,
-      key=key,
-    )
+      env=env_state, t=z, steps=z, horizon=jnp.full(n, self.T, jnp.int32), from_buffer=jnp.zeros(n, bool),
+      origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj,
+      originals=pool, buffered=pool, key=key,
+    )  # fmt: skip
 
-  # ----------------------------------------------------------------------------------------------
   def buffer_ready(self, buffer_state, train_steps):
-    """Whether buffered starts may be used: enough stored and `start_after` steps passed."""
-    if self.cfg.buffer == "none":
+    """Whether buffered starts may be used: enough stored (the rule's `ready`) and `start_after` steps passed."""
+    if not self.rule.has_buffer:
       return jnp.zeros((), bool)
-    return (self.buffer.size(buffer_state) >= self.cfg.min_fill) & (train_steps >= self.cfg.start_after)
+    return self.rule.ready(buffer_state) & (train_steps >= self.cfg.start_after)
 
   def buffer_slots(self, key, ratio):
     """[N] bool: which done envs would restart from the buffer (mode `slots` or `episodes`)."""
@@ -251,156 +245,95 @@ class Restarter:
       return jnp.arange(self.num_envs) < jnp.round(ratio * self.num_envs)
     return jax.random.uniform(key, (self.num_envs,)) < ratio
 
-  def _sample_buffered(self, key, buffer_state, template):
-    """`refresh` starts restored from buffer samples into `template` (fresh original starts)."""
-    k = self.refresh
-    if self.cfg.buffer == "flat":
-      items, idx, _ = self.buffer.sample(buffer_state, key, k)
-      snap, t = items["snap"], items["t"]
-      horizon = jnp.full(k, self.horizon, jnp.int32)
-      origin = Origin.original(k).replace(
-        index=idx.astype(jnp.int32), sampled_at=jnp.broadcast_to(buffer_state.writes, (k,))
-      )
-    else:
-      snap, t, info = self.buffer.sample(buffer_state, key, k)
-      t = t.astype(jnp.int32)
-      horizon = info["h"].astype(jnp.int32)
-      origin = Origin.original(k).replace(
-        class_id=info["class_id"].astype(jnp.int32),
-        traj_id=info["traj_id"].astype(jnp.int32),
-        t0=t,
-        version=info["version"].astype(jnp.int32),
-      )
-    return snapshot.restore(self.env, template, snap, batch_dims=1), t, horizon, origin
-
-  def _refill(self, key, state: State, buffer_state, train_steps):
-    """Redraw the next `refresh` rows of both pools."""
-    k_orig, k_buf = jax.random.split(key)
-    k = self.refresh
-    fresh = self._reset(k_orig, k)
-    zeros, full_T = jnp.zeros(k, jnp.int32), jnp.full(k, self.T, jnp.int32)
-    originals = pools.redraw(state.originals, fresh, zeros, full_T, Origin.original(k))
-    if self.cfg.buffer == "none":
-      return originals, state.buffered
-    restored, t, horizon, origin = self._sample_buffered(k_buf, buffer_state, fresh)
-    # A buffer that is not ready yields meaningless samples: those rows stay original starts, marked so.
-    ready = self.buffer_ready(buffer_state, train_steps)
-    new = jax.tree.map(
-      lambda r, f: jnp.where(_bcast(ready, r), r, f),
-      (restored, t, horizon, origin),
-      (fresh, zeros, full_T, Origin.original(k)),
-    )
-    return originals, pools.redraw(state.buffered, *new, jnp.broadcast_to(ready, (k,)))
-
-  # ----------------------------------------------------------------------------------------------
   def step(self, state: State, action, buffer_state=None, ratio=0.0, train_steps=0):
     """One env step with auto-reset. Returns (state, transition, buffer_state).
 
     transition: obs, action, reward, next_obs (true final observation), terminated, truncated,
     done (float32 [N]), from_buffer (bool [N]: the episode began at a restored buffered state),
-    episode_return / episode_length (valid where done), metrics (the env's, at the step), t [N] and,
-    with the flat buffer, snap (Snapshot [N]) of the state acted in, start_index (int32 [N]: on an
-    episode's first step, the flat-buffer slot its state was restored from; -1 elsewhere) and
-    start_sampled_at (int32 [N]: the buffer's `writes` when that slot was sampled).
+    episode_return / episode_length (valid where done), metrics (the env's, at the step), t [N] and
+    the rule's fields (`Rule.transition`; flat: snap, start_index, start_sampled_at).
     """
     pre = state.env
     nxt = jax.vmap(self.env.step)(pre, action)
     terminated = nxt.done > 0
     truncated = (state.steps + 1 >= state.horizon) & ~terminated
     done = terminated | truncated
-
-    transition = {
-      "obs": pre.obs,
-      "action": action,
-      "reward": nxt.reward,
-      "next_obs": nxt.obs,
-      "terminated": terminated.astype(jnp.float32),
-      "truncated": truncated.astype(jnp.float32),
-      "done": done.astype(jnp.float32),
-      "from_buffer": state.from_buffer,
-      "episode_return": state.ep_return + nxt.reward,
-      "episode_length": state.steps + 1,
-      "metrics": nxt.metrics,
-      "t": state.t,
-    }
-    if self.cfg.buffer == "flat":
-      transition["snap"] = snapshot.take(self.env, pre)
-      first = (state.steps == 0) & state.from_buffer
-      transition["start_index"] = jnp.where(first, state.origin.index, -1)
-      transition["start_sampled_at"] = state.origin.sampled_at
+    f32 = lambda x: x.astype(jnp.float32)
+    transition = dict(
+      obs=pre.obs, action=action, reward=nxt.reward, next_obs=nxt.obs, terminated=f32(terminated),
+      truncated=f32(truncated), done=f32(done), from_buffer=state.from_buffer,
+      episode_return=state.ep_return + nxt.reward, episode_length=state.steps + 1, metrics=nxt.metrics, t=state.t,
+    )  # fmt: skip
+    transition.update(self.rule.transition(state, pre))
     state, buffer_state = self.record(state, pre, nxt.reward, done, buffer_state)
     state, starts = self.restart(state, done, buffer_state, ratio, train_steps)
     return state.replace(env=merge(done, starts.env, nxt)), transition, buffer_state
 
   def record(self, state: State, pre, reward, done, buffer_state):
-    """Account one step of the envs [N] in `state`, taken from `pre` (the env states acted in) with
-    `reward` [N] and `done` [N] bool. Returns (state, buffer_state): the episode returns and steps so
-    far (`ep_return`, `steps`: zeroed by `restart` where done) and, with the episodic buffer, the
-    trajectories recorded and every finished one offered to the buffer (its admission rule decides)."""
-    steps = state.steps + 1
-    state = state.replace(steps=steps, ep_return=state.ep_return + reward)
-    if self.cfg.buffer != "episodic":
-      return state, buffer_state
-    traj = state.traj
-    idx = jnp.arange(self.num_envs)
-    pos = jnp.minimum(state.steps - 1, self.T - 1)
-    traj = {
-      "states": jax.tree.map(lambda a, v: a.at[idx, pos].set(v), traj["states"], snapshot.take(self.env, pre)),
-      "rewards": traj["rewards"].at[idx, pos].set(reward),
-    }
-    o = state.origin
-    buffer_state = self.buffer.add_trajectories(
-      buffer_state,
-      {
-        "states": traj["states"],
-        "rewards": traj["rewards"],
-        "length": steps,
-        "valid": done,
-        "class_id": o.class_id,
-        "traj_id": o.traj_id,
-        "t0": o.t0,
-        "version": o.version,
-      },
-    )
-    return state.replace(traj=traj), buffer_state
+    """Account one step taken from `pre` (the env states acted in) with `reward` [N] and `done` [N] bool:
+    (state, buffer_state), the episode returns and steps so far (`restart` zeroes them where done), then
+    the rule's `record` (episodic: the trajectories, every finished one offered to the buffer)."""
+    state = state.replace(steps=state.steps + 1, ep_return=state.ep_return + reward)
+    return self.rule.record(state, pre, reward, done, buffer_state)
 
   def restart(self, state: State, done, buffer_state, ratio, train_steps):
-    """Which start each done env takes (`done` [N] bool), after `record`. Returns (state, starts).
-
-    Buffer slots (`buffer_slots`) take marked rows of the buffered pool once the buffer is ready; with
-    none marked yet (the step the buffer becomes ready), and in every other slot, an original start.
-    The returned state has the done envs' episode bookkeeping (t, steps, horizon, from_buffer, origin,
-    return) set to their starts' and both pools refreshed; `state.env` is left as it was: put
-    `starts.env` in place with `merge` (or, in a wrapper that keeps more than the env's own state, by
-    the same `jnp.where(done, ...)` over the fields it restarts).
-    """
+    """Which start each done env takes (`done` [N] bool), after `record`: (state, starts). Buffer slots
+    (`buffer_slots`) take marked rows of the buffered pool once the buffer is ready, others an original
+    start (`take_starts`); both pools are refreshed (`refill`). `state.env` is left as it was: put
+    `starts.env` in place with `merge` (a wrapper: the same `jnp.where(done, ...)` over its fields)."""
     k_slots, k_refill, k_next = jax.random.split(state.key, 3)
-    ready = self.buffer_ready(buffer_state, train_steps)
-    want_buf = done & self.buffer_slots(k_slots, ratio) & ready
-    (b_env, b_t, b_h, b_origin, b_real), buffered = pools.take(state.buffered, want_buf, buffered_only=True)
-    take_buf = want_buf & b_real
-    take_orig = done & ~take_buf
-    (o_env, o_t, o_h, o_origin, _), originals = pools.take(state.originals, take_orig)
-    starts = Starts(
-      env=merge(take_buf, b_env, o_env),
-      t=jnp.where(take_buf, b_t, o_t),
-      horizon=jnp.where(take_buf, b_h, o_h),
-      from_buffer=take_buf,
-    )
-
-    new = state.replace(
-      t=jnp.where(done, starts.t, state.t + 1),
-      steps=jnp.where(done, 0, state.steps),
-      horizon=jnp.where(done, starts.horizon, state.horizon),
-      from_buffer=jnp.where(done, take_buf, state.from_buffer),
-      origin=merge(take_orig, o_origin, merge(take_buf, b_origin, state.origin)),
-      ep_return=jnp.where(done, 0.0, state.ep_return),
-      originals=originals,
-      buffered=buffered,
-      key=k_next,
-    )
-    originals, buffered = self._refill(k_refill, new, buffer_state, train_steps)
+    want_buf = done & self.buffer_slots(k_slots, ratio) & self.buffer_ready(buffer_state, train_steps)
+    new, starts = take_starts(state.replace(key=k_next), done, want_buf)
+    originals, buffered = refill(self, k_refill, new, buffer_state, train_steps)
     return new.replace(originals=originals, buffered=buffered), starts
+
+
+def refill(r: Restarter, key, state: State, buffer_state, train_steps):
+  """(originals, buffered): the pools of restarter `r` with their next `r.refresh` rows redrawn; buffered
+  rows from the rule's `sample`, restored into fresh original starts (which they stay, marked so, while
+  the buffer is not ready)."""
+  k_orig, k_buf = jax.random.split(key)
+  k = r.refresh
+  fresh = r._reset(k_orig, k)
+  zeros, full_T = jnp.zeros(k, jnp.int32), jnp.full(k, r.T, jnp.int32)
+  originals = pools.redraw(state.originals, fresh, zeros, full_T, Origin.original(k))
+  if not r.rule.has_buffer:
+    return originals, state.buffered
+  snap, t, horizon, origin = r.rule.sample(buffer_state, k_buf, k)
+  restored = snapshot.restore(r.env, fresh, snap, batch_dims=1)
+  ready = r.buffer_ready(buffer_state, train_steps)
+  new = jax.tree.map(
+    lambda x, f: jnp.where(_bcast(ready, x), x, f),
+    (restored, t, horizon, origin),
+    (fresh, zeros, full_T, Origin.original(k)),
+  )
+  return originals, pools.redraw(state.buffered, *new, jnp.broadcast_to(ready, (k,)))
+
+
+def take_starts(state: State, done, want_buf):
+  """(state, starts): the done envs' starts (`done` [N] bool) from the pools, buffered where `want_buf` [N]
+  and the buffered pool has a marked row, else original; their bookkeeping set in `state`."""
+  (b_env, b_t, b_h, b_origin, b_real), buffered = pools.take(state.buffered, want_buf, buffered_only=True)
+  take_buf = want_buf & b_real
+  take_orig = done & ~take_buf
+  (o_env, o_t, o_h, o_origin, _), originals = pools.take(state.originals, take_orig)
+  starts = Starts(
+    env=merge(take_buf, b_env, o_env),
+    t=jnp.where(take_buf, b_t, o_t),
+    horizon=jnp.where(take_buf, b_h, o_h),
+    from_buffer=take_buf,
+  )
+  new = state.replace(
+    t=jnp.where(done, starts.t, state.t + 1),
+    steps=jnp.where(done, 0, state.steps),
+    horizon=jnp.where(done, starts.horizon, state.horizon),
+    from_buffer=jnp.where(done, take_buf, state.from_buffer),
+    origin=merge(take_orig, o_origin, merge(take_buf, b_origin, state.origin)),
+    ep_return=jnp.where(done, 0.0, state.ep_return),
+    originals=originals,
+    buffered=buffered,
+  )
+  return new, starts
 
 
 def merge(mask, new, cur):
@@ -409,82 +342,13 @@ def merge(mask, new, cur):
 
 
 # ------------------------------------------------------------------------------------------------
-# What agents call: the restarter and its start buffer from the `starts:` section, and the buffer's feed.
 
 
-def make(cfg: Config, env, num_envs: int, episode_length: Optional[int] = None):
-  """(restarter, buffer): the `Restarter` of `env` with `num_envs` envs and the start-buffer namespace
-  `cfg.buffer` names (`buffers.flat` / `buffers.episodic`; None without a start buffer). The time limit
-  T is `episode_length`, default `env.episode_length`."""
-  T = int(env.episode_length if episode_length is None else episode_length)
-  buffer = None
-  if cfg.buffer == "flat":
-    buffer = buffers.flat(cfg.capacity, prioritized=cfg.prioritized, alpha=cfg.alpha, eps=cfg.eps)
-  elif cfg.buffer == "episodic":
-    buffer = buffers.episodic(cfg.num_main, cfg.num_sub, T, eps=cfg.episodic_eps, admission=cfg.admission)
-  return Restarter(env, cfg, num_envs, buffer, episode_length=T), buffer
-
-
-def init_buffer(restarter, buffer):
-  """An empty start-buffer state for `restarter`'s items (an empty placeholder without a buffer)."""
-  if buffer is None:
-    return jnp.zeros(())
-  return buffer.init(restarter.example_item())
-
-
-def feed_flat(cfg: Config, buffer, buf_state, transitions, td_errors):
-  """Add the visited states of a rollout [L, N] to the flat buffer with their TD errors as priorities.
-
-  Every `store_every`-th step is kept, so the buffer spans a longer window of training (paper 4.3.1
-  stores the most recently visited states, with no selection).
-  """
-  if cfg.buffer != "flat":
-    return buf_state
-
-  def keep(x):
-    x = x[:: cfg.store_every]
-    return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])  # explicit: leaves may have empty axes
-
-  items = {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])}
-  return buffer.add(buf_state, items, keep(td_errors) if cfg.prioritized else None)
-
-
-def refresh_priorities(cfg: Config, buffer, buf_state, transitions, td_errors):
-  """Write back the TD errors of episodes' first steps from flat-buffer states as those states' priorities.
-
-  PER's proportional scheme (Schaul et al. 2016; paper 4.3.1) recomputes a sampled item's priority
-  when its TD error is next computed; for a start state that is the first transition of the episode
-  it started, `td_errors` [L, N] of the rollout `transitions` [L, N]. Slots overwritten since they were
-  sampled are left alone (`sampled_at`). A no-op unless the flat buffer is prioritized and
-  `refresh_priorities` is on. Returns (buffer state, metrics): `priority_refreshes`, the number of
-  priorities written back, when it applies.
-  """
-  if cfg.buffer != "flat" or not cfg.prioritized or not cfg.refresh_priorities:
-    return buf_state, {}
-  idx, at = transitions["start_index"].reshape(-1), transitions["start_sampled_at"].reshape(-1)
-  new = buffer.update_priorities(buf_state, idx, td_errors.reshape(-1), sampled_at=at)
-  written = jnp.sum((idx >= 0) & buffer.current(buf_state, idx, at)).astype(jnp.float32)
-  return new, {"priority_refreshes": written}
-
-
-def feed(cfg: Config, buffer, buf_state, transitions, td_errors):
-  """What a start buffer takes from a rollout [L, N] and its TD errors [L, N]: first the refreshed
-  priorities of the buffered starts (`refresh_priorities`), then the visited states (`feed_flat`).
-  Returns (buffer state, metrics of `refresh_priorities`)."""
-  buf_state, metrics = refresh_priorities(cfg, buffer, buf_state, transitions, td_errors)
-  return feed_flat(cfg, buffer, buf_state, transitions, td_errors), metrics
-
-
-def buffer_metrics(cfg: Config, buffer, buf_state) -> dict:
-  """Fill and, for prioritized flat buffers, priority statistics."""
-  if buffer is None:
-    return {}
-  out = {"buffer_fill": buffer.size(buf_state).astype(jnp.float32)}
-  if cfg.buffer == "flat" and cfg.prioritized:
-    size = jnp.maximum(buffer.size(buf_state), 1)
-    out["priority_mean"] = sum_tree.total(buf_state.tree) / size
-    out["priority_max"] = buf_state.max_priority
-  return out
+def make(cfg: Config, env, num_envs: int, episode_length: Optional[int] = None) -> Restarter:
+  """The `Restarter` of `env` with `num_envs` envs, the start rule `cfg.buffer` names and the buffer `cfg`
+  configures (`restarter.buffer`; None without a start buffer). The time limit T is `episode_length`,
+  default `env.episode_length`."""
+  return Restarter(env, cfg, num_envs, episode_length=episode_length)
 
 
 def _bcast(mask, x):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
 import json
 import os
 import sys
@@ -28,7 +29,7 @@ import numpy as np
 import yaml
 
 import envs
-from mjx_starts import checkpoint, config as config_lib, runtime, watchdog
+from mjx_starts import agents, checkpoint, config as config_lib, runtime, watchdog
 
 
 class NonFiniteError(RuntimeError):
@@ -36,13 +37,12 @@ class NonFiniteError(RuntimeError):
 
 
 def agent_module(cfg):
-  if cfg.agent == "ppo":
-    from mjx_starts import ppo
-
-    return ppo
-  from mjx_starts import ddpg
-
-  return ddpg
+  """The module of `cfg.agent` (`mjx_starts.agents`); an unknown agent is a `ConfigError`."""
+  try:
+    agent = agents.get(cfg.agent)
+  except ValueError as e:
+    raise config_lib.ConfigError(str(e)) from None
+  return importlib.import_module(agent.module)
 
 
 def sweep(cfg) -> tuple[jax.Array, jax.Array, list[dict]]:
@@ -76,7 +76,7 @@ def device_count(cfg, num_runs: int) -> int:
   if cfg.parallel == "runs":
     size, what, fix = num_runs, f"the sweep of {num_runs} runs (num_seeds x ratios)", ", or parallel: envs"
   else:
-    size = getattr(cfg, cfg.agent).num_envs
+    size = agents.num_envs(cfg)
     what, fix = f"{cfg.agent}.num_envs = {size}", ""
   n = cfg.num_devices
   if n is None:

@@ -24,8 +24,8 @@ def test_offered_choices_are_the_implemented_ones():
   env = envs.make("point_mass")
   for admission in buffers.ADMISSIONS:  # every admission a config accepts builds its buffer
     cfg = config.load(None, ("starts.buffer=episodic", f"starts.admission={admission}"))
-    restarter, buffer = restarts.make(cfg.starts, env, cfg.ppo.num_envs)
-    assert isinstance(buffer, buffers.EpisodicBuffer) and restarter.cfg.buffer == "episodic"
+    restarter = restarts.make(cfg.starts, env, cfg.ppo.num_envs)
+    assert isinstance(restarter.buffer, buffers.EpisodicBuffer) and restarter.cfg.buffer == "episodic"
 
 
 @pytest.mark.parametrize(
@@ -54,7 +54,7 @@ def test_values_the_code_rejects_are_config_errors(overrides, message):
 def test_config_and_restarts_share_ranges_and_names():
   # The smallest values a config accepts are accepted by the buffers and the restarter, and one below is not.
   cfg = config.load(None, ("starts.buffer=flat", "starts.eps=1.0e-12", "starts.min_fill=1", "starts.horizon=1"))
-  restarter, buffer = restarts.make(cfg.starts, envs.make("point_mass"), 16)
+  restarter = restarts.make(cfg.starts, envs.make("point_mass"), 16)
   assert (restarter.cfg.min_fill, restarter.cfg.horizon, restarter.horizon) == (1, 1, 1)
   with pytest.raises(config.ConfigError, match="starts.min_fill: got 0; allowed: >= 1"):
     restarts.Config(min_fill=0)  # the starts: section built in code is checked as from YAML

@@ -223,7 +223,9 @@ def test_first_step_td_errors_become_the_start_states_priorities(xla_opt_level):
     ),
   ).starts
   env = envs.make("point_mass")
-  r, buffer = restarts.make(cfg, env, 8)
+  r = restarts.make(cfg, env, 8)
+  buffer, rule = r.buffer, r.rule
+  rule_off = restarts.make(dataclasses.replace(cfg, refresh_priorities=False), env, 8).rule
 
   def act(obs, k):
     return jax.random.uniform(k, (8, 2), minval=-1, maxval=1), {}
@@ -233,11 +235,11 @@ def test_first_step_td_errors_become_the_start_states_priorities(xla_opt_level):
     rs, buf, n, tr = rollout.collect(r, act, rs, buf, n, 0.5, key, 8)
     td = jnp.arange(64, dtype=jnp.float32).reshape(8, 8) + 100.0 * jax.random.uniform(key)
     before = buf
-    buf, m = restarts.refresh_priorities(cfg, buffer, buf, tr, td)
-    off, m_off = restarts.refresh_priorities(dataclasses.replace(cfg, refresh_priorities=False), buffer, before, tr, td)
-    return rs, restarts.feed_flat(cfg, buffer, buf, tr, td), n, (tr, td, before, buf, off, m, m_off)
+    buf, m = rule.refresh_priorities(buf, tr, td)
+    off, m_off = rule_off.refresh_priorities(before, tr, td)
+    return rs, rule.add_visited(buf, tr, td), n, (tr, td, before, buf, off, m, m_off)
 
-  buf = jax.jit(lambda: restarts.init_buffer(r, buffer))()  # jitted: MJX run eagerly compiles op by op
+  buf = jax.jit(r.init_buffer)()  # jitted: MJX run eagerly compiles op by op
   rs, n, written, stale = jax.jit(r.init)(jax.random.PRNGKey(0), buf), 0, 0, 0
   for i in range(10):  # 80 steps: original episodes end at step 49, then buffered ones every 2 steps
     rs, buf, n, (tr, td, before, after, off, m, m_off) = iteration(rs, buf, n, jax.random.PRNGKey(i + 1))

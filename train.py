@@ -38,7 +38,7 @@ def main(argv=None):
     import jax
 
     jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
-  from mjx_starts import checkpoint, config, plots, runner, summary
+  from mjx_starts import checkpoint, config, plots, rules, runner, summary
 
   try:
     cfg = config.load(args.config, tuple(args.overrides))
@@ -57,7 +57,8 @@ def main(argv=None):
   print(f"done in {wall:.0f} s: {folder}/metrics.jsonl")
   table = summary.arms(plots.load(os.path.join(folder, "metrics.jsonl")))
   if table:
-    print(summary.format_table(table, buffer=None if cfg.starts.buffer == "none" else cfg.starts.buffer))
+    buffer = cfg.starts.buffer if rules.get(cfg.starts.buffer).has_buffer else None
+    print(summary.format_table(table, buffer=buffer))
   print(f"curves: {folder}/curves.png")
 
 

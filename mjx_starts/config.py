@@ -13,7 +13,7 @@ from typing import Optional
 
 import yaml
 
-from mjx_starts import agents, distributions, restarts, schema
+from mjx_starts import agents, distributions, restarts, rules, schema
 
 ConfigError = schema.ConfigError
 field = schema.field
@@ -251,8 +251,9 @@ class Config:
       for r in self.ratios:
         if not isinstance(r, (int, float)) or not 0.0 <= r <= 1.0:
           raise ConfigError(f"ratios: got {self.ratios!r}; allowed: a list of numbers in [0, 1]")
-    if self.starts.buffer == "none" and any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
-      raise ConfigError("starts.ratio: a ratio > 0 needs starts.buffer 'flat' or 'episodic'")
+    if not rules.get(self.starts.buffer).has_buffer and any(r > 0 for r in (self.ratios or (self.starts.ratio,))):
+      buffered = " or ".join(repr(name) for name, rule in rules.RULES.items() if rule.has_buffer)
+      raise ConfigError(f"starts.ratio: a ratio > 0 needs starts.buffer {buffered}")
     num_envs = agents.num_envs(self)
     if self.starts.mode == "slots":
       key = "ratios" if self.ratios is not None else "starts.ratio"

@@ -41,7 +41,7 @@ runtime.configure()  # XLA:CPU flags before JAX starts (see mjx_starts/runtime.p
 
 import numpy as np
 
-from mjx_starts import config as config_lib, plots
+from mjx_starts import config as config_lib, plots, rules
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "paper")
 TARGET = 0.9  # "steps to reach 90 % success": first evaluation where the mean over seeds >= 0.9
@@ -265,7 +265,7 @@ def _read_json(path: str) -> dict:
 
 # --- the figure and the table -------------------------------------------------------------------------
 def _line_label(cfg, ratio: float) -> str:
-  return "baseline" if cfg.starts.buffer == "none" else f"{cfg.starts.buffer} {ratio:.0%}"
+  return f"{cfg.starts.buffer} {ratio:.0%}" if rules.get(cfg.starts.buffer).has_buffer else "baseline"
 
 
 def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:

@@ -50,7 +50,8 @@ update's replay batch, ``d = sqrt(mean((mu(s) - mu~(s))^2))``, and the scale is 
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+import functools
+from typing import Any, NamedTuple, Optional
 
 import chex
 import jax
@@ -58,7 +59,7 @@ import jax.flatten_util
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import buffers, loop, normalize, restarts, rollout
+from mjx_starts import buffers, gradients, loop, normalize, restarts, rollout
 from mjx_starts.config import Config
 from mjx_starts.networks import Actor, Critic
 
@@ -253,53 +254,91 @@ def target_bounds(d) -> tuple[float, float]:
   return min(low, 0.0) * horizon, max(high, 0.0) * horizon
 
 
+def td_target(
+  target,
+  reward,
+  terminated,
+  next_obs,
+  key=None,
+  *,
+  actor,
+  q_target,
+  gamma: float,
+  target_noise: float = 0.0,
+  target_noise_clip: float = 0.5,
+  bounds: Optional[tuple] = None,
+):
+  """The critic's target ``y = r + gamma (1 - terminated) Q'(s', a')`` [B], ``a' = mu'(s')``.
+
+  Args:
+    target: the target networks {'actor': ..., 'critic': ...}; `actor` applies the first, ``q_target(critic,
+      obs, action) -> [B]`` the second (with twin critics the smaller of the two).
+    reward, terminated: [B]; next_obs: [B, obs_size], normalised, the true final one at an episode's end.
+    key: given with `target_noise` > 0, ``a' = clip(mu'(s') + clip(eps, +-target_noise_clip), -1, 1)``,
+      ``eps ~ N(0, target_noise^2)`` (TD3's target policy smoothing).
+    bounds: (low, high) to clip y to (`target_bounds`), or None.
+  """
+  a_next = actor.apply(target["actor"], next_obs)
+  if key is not None and target_noise > 0:
+    eps = target_noise * jax.random.normal(key, a_next.shape, a_next.dtype)
+    a_next = jnp.clip(a_next + jnp.clip(eps, -target_noise_clip, target_noise_clip), -1.0, 1.0)
+  y = reward + gamma * (1.0 - terminated) * q_target(target["critic"], next_obs, a_next)
+  return y if bounds is None else jnp.clip(y, *bounds)
+
+
+def critic_loss(critic_params, obs, action, y, *, critic, q_all=None, l2: float = 0.0):
+  """The mean squared TD error of Q(obs [B, obs_size], action [B, action_size]) against y [B] (summed over
+  the critics when ``q_all(params, obs, action) -> [num_critics, B]`` is given, as TD3), + `l2` x 0.5 x the
+  sum of squares of the critic's hidden kernels (Baselines' `critic_l2_reg`). Returns (loss, Q [B] of the
+  first critic)."""
+  if q_all is not None:
+    qs = q_all(critic_params, obs, action)
+    loss, q = jnp.sum(jnp.mean(jnp.square(qs - y), axis=-1)), qs[0]
+  else:
+    q = critic.apply(critic_params, obs, action)
+    loss = jnp.mean(jnp.square(q - y))
+  if l2 > 0:
+    loss = loss + l2 * sum(0.5 * jnp.sum(jnp.square(w)) for w in critic.hidden_kernels(critic_params))
+  return loss, q
+
+
+def actor_loss(actor_params, critic_params, obs, *, actor, q, action_l2: float = 0.0):
+  """``-mean Q(s, mu(s))`` over obs [B, obs_size] of the (first) critic ``q(params, obs, action) -> [B]``, +
+  Baselines' HER action penalty ``action_l2 * mean(mu^2)`` (keeps the actor off tanh's saturated ends).
+  Returns (loss, mu [B, action_size])."""
+  mu = actor.apply(actor_params, obs)
+  loss = -jnp.mean(q(critic_params, obs, mu))
+  if action_l2 > 0:
+    loss = loss + action_l2 * jnp.mean(jnp.square(mu))
+  return loss, mu
+
+
+def polyak_average(target, online, polyak: float):
+  """target <- polyak * target + (1 - polyak) * online."""
+  return jax.tree.map(lambda t, o: polyak * t + (1.0 - polyak) * o, target, online)
+
+
 def _rules(d, nets: _Nets) -> _Rules:
-  actor, critic = nets.actor, nets.critic
+  """The target, the losses and Polyak averaging with `d`'s options bound, and the two Adams."""
   bounds = target_bounds(d) if d.clip_target == "reward_range" else None
-
-  def td_target(target, reward, terminated, next_obs, key=None):
-    """``y = r + gamma (1 - terminated) Q'(s', a')`` with ``a' = mu'(s')``; `next_obs` normalised, the true
-    final one. Given `key` and `target_noise` > 0, ``a' = clip(mu'(s') + clip(eps, +-target_noise_clip),
-    -1, 1)``, ``eps ~ N(0, target_noise^2)`` (TD3's target policy smoothing). With twin critics Q' is the
-    smaller target critic; with ``clip_target: reward_range``, y is clipped to `target_bounds`."""
-    a_next = actor.apply(target["actor"], next_obs)
-    if key is not None and d.target_noise > 0:
-      eps = d.target_noise * jax.random.normal(key, a_next.shape, a_next.dtype)
-      a_next = jnp.clip(a_next + jnp.clip(eps, -d.target_noise_clip, d.target_noise_clip), -1.0, 1.0)
-    y = reward + d.gamma * (1.0 - terminated) * nets.q_target(target["critic"], next_obs, a_next)
-    return y if bounds is None else jnp.clip(y, *bounds)
-
-  def critic_l2(critic_params):
-    """0.5 * sum of squares of the critic's hidden kernels (not the output layer, not biases), as
-    Baselines' `critic_l2_reg`."""
-    return sum(0.5 * jnp.sum(jnp.square(w)) for w in critic.hidden_kernels(critic_params))
-
-  def critic_loss(critic_params, obs, action, y):
-    """Mean squared TD error (summed over the critics, as TD3) + the L2 penalty; aux: Q of the first."""
-    if d.twin_critics:
-      qs = nets.q_all(critic_params, obs, action)
-      loss, q = jnp.sum(jnp.mean(jnp.square(qs - y), axis=-1)), qs[0]
-    else:
-      q = critic.apply(critic_params, obs, action)
-      loss = jnp.mean(jnp.square(q - y))
-    if d.critic_l2 > 0:
-      loss = loss + d.critic_l2 * critic_l2(critic_params)
-    return loss, q
-
-  def actor_loss(actor_params, critic_params, obs):
-    """``-mean Q(s, mu(s))`` of the (first) critic, + Baselines' HER action penalty ``action_l2 * mean(mu^2)``
-    (keeps the actor off tanh's saturated ends)."""
-    mu = actor.apply(actor_params, obs)
-    loss = -jnp.mean(nets.q(critic_params, obs, mu))
-    if d.action_l2 > 0:
-      loss = loss + d.action_l2 * jnp.mean(jnp.square(mu))
-    return loss, mu
-
-  def polyak(target, online):
-    """target <- polyak * target + (1 - polyak) * online."""
-    return jax.tree.map(lambda t, o: d.polyak * t + (1.0 - d.polyak) * o, target, online)
-
-  return _Rules(td_target, critic_loss, actor_loss, polyak, optax.adam(d.actor_lr), optax.adam(d.critic_lr))
+  return _Rules(
+    td_target=functools.partial(
+      td_target,
+      actor=nets.actor,
+      q_target=nets.q_target,
+      gamma=d.gamma,
+      target_noise=d.target_noise,
+      target_noise_clip=d.target_noise_clip,
+      bounds=bounds,
+    ),
+    critic_loss=functools.partial(
+      critic_loss, critic=nets.critic, q_all=nets.q_all if d.twin_critics else None, l2=d.critic_l2
+    ),
+    actor_loss=functools.partial(actor_loss, actor=nets.actor, q=nets.q, action_l2=d.action_l2),
+    polyak=functools.partial(polyak_average, polyak=d.polyak),
+    actor_optim=optax.adam(d.actor_lr),
+    critic_optim=optax.adam(d.critic_lr),
+  )
 
 
 # --- adaptive parameter noise (Plappert et al. 2018) -------------------------------------------------
@@ -340,11 +379,56 @@ LEARNER = ("params", "target", "actor_opt", "critic_opt", "noise_scale", "noise_
 ACTOR_METRICS = ("actor_loss", "action_abs_mean", "action_saturated")
 
 
+def _critic_step(rules: _Rules, ts: TrainState, obs, action, y):
+  """The critic's gradient step on a batch (normalised obs [B, obs_size], action [B, action_size], targets
+  y [B]): (critic params, critic_opt, info)."""
+  critic, critic_opt, loss, q = gradients.gradient_step(
+    rules.critic_loss, rules.critic_optim, ts.params["critic"], ts.critic_opt, obs, action, y
+  )
+  return critic, critic_opt, {"critic_loss": loss, "q_mean": q.mean()}
+
+
+def _actor_step(rules: _Rules, ts: TrainState, critic, obs, actor_step):
+  """The actor's gradient step (against the critic before this step's own update, on the same batch) and
+  the targets' Polyak step towards the new actor and `critic`: (fields, info). A traced `actor_step` keeps
+  them where it is set; elsewhere the actor, its optimizer and the targets stay."""
+  actor, actor_opt, loss, mu = gradients.gradient_step(
+    rules.actor_loss, rules.actor_optim, ts.params["actor"], ts.actor_opt, ts.params["critic"], obs
+  )
+  params = {"actor": actor, "critic": critic}
+  stepped = dict(params=params, target=rules.polyak(ts.target, params), actor_opt=actor_opt)
+  if actor_step is not True:  # a traced flag: the actor's and targets' step taken where it is set
+    kept = dict(params={**ts.params, "critic": critic}, target=ts.target, actor_opt=ts.actor_opt)
+    stepped = jax.tree.map(lambda n, o: jnp.where(actor_step, n, o), stepped, kept)
+  # How saturated the actor is on the replay batch: mean |mu(s)| and the share of |mu| > 0.99.
+  info = dict(actor_loss=loss, action_abs_mean=jnp.abs(mu).mean(), action_saturated=(jnp.abs(mu) > 0.99).mean())
+  return stepped, info
+
+
+def _adapt_noise(d, noise: _ParamNoise, ts: TrainState, key, obs, i=None) -> dict:
+  """The parameter-noise scale and distance after this update: every `adapt_every`-th update, the action
+  distance of a fresh perturbation on the batch's normalised obs moves the scale (Plappert et al. 2018).
+  With `i` (the step's index in `learn`'s scan) the distance is computed only where ``i % adapt_every ==
+  0``, under a `lax.cond`; Gaussian action noise keeps both as they are."""
+  param_noise = d.exploration == "param"
+  adapt = (ts.updates % d.adapt_every == 0) & param_noise
+  measure = lambda: noise.action_distance(ts.params["actor"], key, ts.noise_scale, obs)
+  if not param_noise:  # Gaussian action noise: no perturbation to measure
+    dist = ts.noise_distance
+  elif i is None:
+    dist = measure()
+  else:
+    dist = jax.lax.cond(i % d.adapt_every == 0, measure, lambda: ts.noise_distance)
+  return dict(
+    noise_scale=jnp.where(adapt, noise.adapt_scale(ts.noise_scale, dist), ts.noise_scale),
+    noise_distance=jnp.where(adapt, dist, ts.noise_distance),
+  )
+
+
 def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
   """``(update, learn)``: one gradient step, and ``learn(ts, key) -> (ts, info)``, `updates_per_step` gradient
   steps of the critic(s), the actor and the targets stepping with every `policy_delay`-th (TD3's delayed
   updates; 1: with every one)."""
-  param_noise = d.exploration == "param"
 
   def update(ts: TrainState, key, i=None, actor_step: bool = True):
     """One gradient step from a replay batch (a no-op before warmup); returns (learner fields, info).
@@ -362,48 +446,28 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
     batch, _, _ = replay.sample(ts.replay, k_batch, d.batch_size)
     obs, next_obs = norm(ts.obs_stats, batch["obs"]), norm(ts.obs_stats, batch["next_obs"])
     y = jax.lax.stop_gradient(rules.td_target(ts.target, batch["reward"], batch["terminated"], next_obs, k_smooth))
-    (c_loss, q), c_grads = jax.value_and_grad(rules.critic_loss, has_aux=True)(
-      ts.params["critic"], obs, batch["action"], y
-    )
-    c_upd, critic_opt = rules.critic_optim.update(c_grads, ts.critic_opt, ts.params["critic"])
-    info = {"critic_loss": c_loss, "q_mean": q.mean()}
+    critic, critic_opt, info = _critic_step(rules, ts, obs, batch["action"], y)
     new = dict(critic_opt=critic_opt, updates=ts.updates + 1)
-    critic = optax.apply_updates(ts.params["critic"], c_upd)
     if actor_step is False:
       new.update(params={**ts.params, "critic": critic})
     else:
-      (a_loss, mu), a_grads = jax.value_and_grad(rules.actor_loss, has_aux=True)(
-        ts.params["actor"], ts.params["critic"], obs
-      )
-      a_upd, actor_opt = rules.actor_optim.update(a_grads, ts.actor_opt, ts.params["actor"])
-      params = {"actor": optax.apply_updates(ts.params["actor"], a_upd), "critic": critic}
-      stepped = dict(params=params, target=rules.polyak(ts.target, params), actor_opt=actor_opt)
-      if actor_step is not True:  # a traced flag: the actor's and targets' step taken where it is set
-        kept = dict(params={**ts.params, "critic": critic}, target=ts.target, actor_opt=ts.actor_opt)
-        stepped = jax.tree.map(lambda n, o: jnp.where(actor_step, n, o), stepped, kept)
+      stepped, actor_info = _actor_step(rules, ts, critic, obs, actor_step)
       new.update(stepped)
-      # How saturated the actor is on the replay batch: mean |mu(s)| and the share of |mu| > 0.99.
-      info.update(actor_loss=a_loss, action_abs_mean=jnp.abs(mu).mean(), action_saturated=(jnp.abs(mu) > 0.99).mean())
+      info.update(actor_info)
     if d.clip_target != "none":
       info["target_mean"] = y.mean()
-
-    adapt = (ts.updates % d.adapt_every == 0) & param_noise
-    measure = lambda: noise.action_distance(ts.params["actor"], k_noise, ts.noise_scale, obs)
-    if not param_noise:  # Gaussian action noise: no perturbation to measure
-      dist = ts.noise_distance
-    elif i is None:
-      dist = measure()
-    else:
-      dist = jax.lax.cond(i % d.adapt_every == 0, measure, lambda: ts.noise_distance)
-    new.update(
-      noise_scale=jnp.where(adapt, noise.adapt_scale(ts.noise_scale, dist), ts.noise_scale),
-      noise_distance=jnp.where(adapt, dist, ts.noise_distance),
-    )
+    new.update(_adapt_noise(d, noise, ts, k_noise, obs, i))
     active = (ts.steps >= d.warmup_steps) & (replay.size(ts.replay) >= d.batch_size)
     old = {k: getattr(ts, k) for k in LEARNER}
     new = jax.tree.map(lambda n, o: jnp.where(active, n, o), {**old, **new}, old)
     info["active"] = active.astype(jnp.float32)
     return new, info
+
+  return update, _learn(d, update)
+
+
+def _learn(d, update):
+  """``learn(ts, key) -> (ts, info)``: `updates_per_step` calls of ``update`` (one gradient step each)."""
 
   def learn(ts: TrainState, key):
     """`updates_per_step` gradient steps; the replay, statistics and step count stay fixed meanwhile.
@@ -444,7 +508,7 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
     learner, info = jax.lax.scan(group, learner, xs)
     return ts.replace(**learner), info
 
-  return update, learn
+  return learn
 
 
 # --- exploration -------------------------------------------------------------------------------------

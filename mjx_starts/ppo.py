@@ -24,14 +24,15 @@ over ratios.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+import functools
+from typing import Any, Callable, NamedTuple, Optional
 
 import chex
 import jax
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import distributions, loop, normalize, restarts, rollout
+from mjx_starts import distributions, gradients, loop, normalize, restarts, rollout
 from mjx_starts.config import Config
 from mjx_starts.networks import GaussianPolicy, StateDependentPolicy, Value
 
@@ -203,39 +204,81 @@ def _advantages(p):
   return advantages
 
 
+def ppo_loss(
+  params,
+  mb: dict,
+  key: jax.Array,
+  *,
+  policy,
+  value,
+  dist,
+  clip_eps: float = 0.2,
+  value_coef: float = 0.5,
+  entropy_coef: float = 0.0,
+  normalize_advantage: bool = True,
+  value_clip: bool = False,
+  advantages: Optional[Callable] = None,
+):
+  """PPO's loss on one minibatch: (total, info), the clipped surrogate + `value_coef` x the value loss -
+  `entropy_coef` x the entropy (Schulman et al. 2017).
+
+  Args:
+    params: {'policy': ..., 'value': ...} of the networks `policy` (obs -> (loc, scale)) and `value`
+      (obs -> V); `dist` a `distributions` family (log_prob, entropy).
+    mb: normalised ``obs`` [B, obs_size], ``raw_action`` [B, action_size] (before squashing), ``logp`` [B]
+      (the rollout's log-probabilities), ``v_old`` [B] with `value_clip`, and either ``adv``, ``target``
+      [B] or, with `advantages`, whole segments [seg, m, ...] (B = seg x m) with the fields `advantages`
+      reads, ``v_next`` [seg, m] (the rollout's V of the true next observation) and ``last_next_obs``
+      [1, m, obs_size] (the segments' last next observations).
+    key: the entropy's key (a sampled estimate for squashed families).
+    advantages: ``advantages(mb, v, v_next) -> (delta, adv, target)``: recompute the advantages and targets
+      with the current value net (Brax's rule); None: use ``mb['adv']`` and ``mb['target']``.
+
+  Returns:
+    (total, info): scalars policy_loss, value_loss, entropy, policy_scale, approx_kl, clip_frac.
+  """
+  loc, scale = policy.apply(params["policy"], mb["obs"])
+  v = value.apply(params["value"], mb["obs"])
+  if advantages is not None:  # mb holds whole segments [seg, m]
+    # V(s') is the next row's V, except at the segment's end and where an episode ended (there the
+    # rollout's V of the true final observation stands in: one forward pass instead of two).
+    v_next = jnp.concatenate([v[1:], value.apply(params["value"], mb["last_next_obs"])], axis=0)
+    v_next = jnp.where(mb["done"] > 0, mb["v_next"], v_next)
+    _, adv, target = jax.lax.stop_gradient(advantages(mb, v, v_next))
+  else:
+    adv, target = mb["adv"], mb["target"]
+  logp = dist.log_prob(loc, scale, mb["raw_action"])
+  ratio = jnp.exp(logp - mb["logp"])
+  if normalize_advantage:
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+  pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * adv).mean()
+  v_loss = value_loss(v, target, mb["v_old"] if value_clip else None, clip_eps)
+  entropy = dist.entropy(loc, scale, key).mean()
+  total = pg + value_coef * v_loss - entropy_coef * entropy
+  return total, {
+    "policy_loss": pg,
+    "value_loss": v_loss,
+    "entropy": entropy,
+    "policy_scale": scale.mean(),
+    "approx_kl": (mb["logp"] - logp).mean(),
+    "clip_frac": (jnp.abs(ratio - 1) > clip_eps).mean(),
+  }
+
+
 def _loss(p, nets: _Nets, advantages):
-  """loss(params, mb, key) -> (total, info): the clipped surrogate, the value loss and the entropy bonus."""
-  policy, value, dist = nets.policy, nets.value, nets.dist
-
-  def loss_fn(params, mb, key):
-    loc, scale = policy.apply(params["policy"], mb["obs"])
-    v = value.apply(params["value"], mb["obs"])
-    if p.recompute_advantages:  # mb holds whole segments [seg, m]
-      # V(s') is the next row's V, except at the segment's end and where an episode ended (there the
-      # rollout's V of the true final observation stands in: one forward pass instead of two).
-      v_next = jnp.concatenate([v[1:], value.apply(params["value"], mb["last_next_obs"])], axis=0)
-      v_next = jnp.where(mb["done"] > 0, mb["v_next"], v_next)
-      _, adv, target = jax.lax.stop_gradient(advantages(mb, v, v_next))
-    else:
-      adv, target = mb["adv"], mb["target"]
-    logp = dist.log_prob(loc, scale, mb["raw_action"])
-    ratio = jnp.exp(logp - mb["logp"])
-    if p.normalize_advantage:
-      adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-    pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - p.clip_eps, 1 + p.clip_eps) * adv).mean()
-    v_loss = value_loss(v, target, mb["v_old"] if p.value_clip else None, p.clip_eps)
-    entropy = dist.entropy(loc, scale, key).mean()
-    total = pg + p.value_coef * v_loss - p.entropy_coef * entropy
-    return total, {
-      "policy_loss": pg,
-      "value_loss": v_loss,
-      "entropy": entropy,
-      "policy_scale": scale.mean(),
-      "approx_kl": (mb["logp"] - logp).mean(),
-      "clip_frac": (jnp.abs(ratio - 1) > p.clip_eps).mean(),
-    }
-
-  return loss_fn
+  """loss(params, mb, key) -> (total, info): `ppo_loss` with this config's options."""
+  return functools.partial(
+    ppo_loss,
+    policy=nets.policy,
+    value=nets.value,
+    dist=nets.dist,
+    clip_eps=p.clip_eps,
+    value_coef=p.value_coef,
+    entropy_coef=p.entropy_coef,
+    normalize_advantage=p.normalize_advantage,
+    value_clip=p.value_clip,
+    advantages=advantages if p.recompute_advantages else None,
+  )
 
 
 def _update(p, nets: _Nets, layout: _Layout, loss_fn):
@@ -264,9 +307,8 @@ def _update(p, nets: _Nets, layout: _Layout, loss_fn):
       def minibatch(carry, x):
         params, opt_state = carry
         mb, k_mb = x
-        grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, k_mb)
-        updates, opt_state = nets.optimizer.update(grads, opt_state, params)
-        return (optax.apply_updates(params, updates), opt_state), info
+        params, opt_state, _, info = gradients.gradient_step(loss_fn, nets.optimizer, params, opt_state, mb, k_mb)
+        return (params, opt_state), info
 
       k_mbs = jax.random.split(jax.random.fold_in(k, 1), p.num_minibatches)
       return jax.lax.scan(minibatch, (params, opt_state), (mbs, k_mbs))

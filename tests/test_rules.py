@@ -64,7 +64,7 @@ def test_a_registered_rule_trains_through_our_ppo_from_its_own_starts(recent):
   assert np.isfinite(float(metrics["eval_return"]))
 
 
-def test_a_registered_rule_steps_and_trains_through_brax_wrap_env_fn(recent):
+def test_a_registered_rule_steps_through_brax_wrap_env_fn_from_its_own_starts(recent):
   cfg = restarts.Config(buffer="recent", ratio=0.5, horizon=2, capacity=64, pool_size=4, refresh=4)
   wrapped = brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
 
@@ -88,6 +88,10 @@ def test_a_registered_rule_steps_and_trains_through_brax_wrap_env_fn(recent):
     seen += len(slots)
   assert seen >= 8 and np.asarray(states.metrics["starts_buffered_per_step"]).any()
 
+
+@pytest.mark.slow  # Brax's PPO compiles for ~40 s on 2 cores
+def test_a_registered_rule_trains_brax_ppo_through_wrap_env_fn(recent):
+  cfg = restarts.Config(buffer="recent", ratio=0.5, horizon=2, capacity=64, pool_size=4, refresh=4)
   small = functools.partial(
     ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=(8,), value_hidden_layer_sizes=(8,)
   )

@@ -4,7 +4,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import rollouts
 
 from envs.fetch_reach import FetchReach
 from mjx_starts import snapshot
@@ -20,15 +19,31 @@ def env():
 
 @pytest.fixture(scope="module")
 def fns(env):
-  return rollouts.env_fns(env)
+  reset = jax.jit(jax.vmap(env.reset))
+  step = jax.jit(jax.vmap(env.step))
+
+  @jax.jit
+  def rollout(state, actions):  # actions [K, N, 4] -> per-step (qpos, qvel, obs, reward, done)
+    def body(s, a):
+      s = jax.vmap(env.step)(s, a)
+      return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
+
+    return jax.lax.scan(body, state, actions)
+
+  return reset, step, rollout
 
 
-def _actions(key):
-  return rollouts.random_actions(key, (K, N, 4))
+def _actions(key, k=K, n=N):
+  return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
 
 
 def _chained(rollout, state, key, steps):
-  return rollouts.chained(rollout, state, key, steps, (K, N, 4))
+  """`rollout` of `steps` (a multiple of K) random actions as K-step calls: (final state, outputs [steps, ...])."""
+  outs = []
+  for k in jax.random.split(key, steps // K):
+    state, out = rollout(state, _actions(k))
+    outs.append(out)
+  return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
 
 
 def test_sizes_and_dtypes(env, fns):

@@ -5,7 +5,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import rollouts
 
 import envs
 from envs.fetch_reach_joints import FetchReachJoints
@@ -22,17 +21,31 @@ def env():
 
 @pytest.fixture(scope="module")
 def fns(env):
-  record = lambda s: rollouts.per_step(s) + (s.metrics["distance"],)  # noqa: E731
-  reset, _, rollout = rollouts.env_fns(env, record)
+  reset = jax.jit(jax.vmap(env.reset))
+
+  @jax.jit
+  def rollout(state, actions):  # actions [K, N, 4] -> per-step (qpos, qvel, obs, reward, done, success, distance)
+    def body(s, a):
+      s = jax.vmap(env.step)(s, a)
+      d = s.pipeline_state
+      return s, (d.qpos, d.qvel, s.obs, s.reward, s.done, s.metrics["success"], s.metrics["distance"])
+
+    return jax.lax.scan(body, state, actions)
+
   return reset, rollout
 
 
-def _actions(key):
-  return rollouts.random_actions(key, (K, N, 4))
+def _actions(key, k=K, n=N):
+  return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
 
 
 def _chained(rollout, state, key, steps):
-  return rollouts.chained(rollout, state, key, steps, (K, N, 4))
+  """`rollout` of `steps` (a multiple of K) random actions as K-step calls: (final state, outputs [steps, ...])."""
+  outs = []
+  for k in jax.random.split(key, steps // K):
+    state, out = rollout(state, _actions(k))
+    outs.append(out)
+  return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
 
 
 def _goal_joints(env, keys):

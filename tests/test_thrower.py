@@ -5,7 +5,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import rollouts
 
 import envs
 from envs.thrower import Thrower
@@ -22,7 +21,18 @@ def env():
 
 @pytest.fixture(scope="module")
 def fns(env):
-  return rollouts.env_fns(env)  # rollout(state, actions [K, N, 7])
+  reset = jax.jit(jax.vmap(env.reset))
+  step = jax.jit(jax.vmap(env.step))
+
+  @jax.jit
+  def rollout(state, actions):  # actions [K, N, 7]
+    def body(s, a):
+      s = jax.vmap(env.step)(s, a)
+      return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
+
+    return jax.lax.scan(body, state, actions)
+
+  return reset, step, rollout
 
 
 def _free_ball(env, state, pos, vel):

@@ -180,7 +180,7 @@ class StartsWrapper(Wrapper):
 
     buf = restarter.rule.feed_step(buf, pre, book.t, count)
     buffered = book.from_buffer.astype(jnp.float32)  # of the episode this step belongs to
-    book, buf = restarter.record(book, pre, nstate.reward, done, buf)
+    book, buf = restarter.record(book, pre, nstate.reward, done, buf, nstate.metrics.get("success"))
     count = count + book.t.shape[0]
     book, starts = restarter.restart(book, done, buf, self.cfg.ratio, count)
 

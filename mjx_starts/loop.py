@@ -110,6 +110,7 @@ def make(cfg: Config, env, restarter, agent: Spec) -> Loop:
     key, k_eval = jax.random.split(ts.key)
     metrics.update(evaluate.evaluate(env, lambda obs, k: act(ts, obs, k), k_eval, cfg.eval.episodes))
     metrics.update(restarter.buffer_metrics(ts.start_buffer))
+    metrics.update(restarter.state_metrics(ts.restarts, ts.ratio))
     metrics["steps"] = ts.steps
     return ts.replace(key=key), metrics
 

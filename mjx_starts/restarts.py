@@ -57,9 +57,11 @@ import jax.numpy as jnp
 
 from mjx_starts import buffers, pools, rules, schema, snapshot
 from mjx_starts.pools import Origin, Pool
+from mjx_starts.rules import success_gate
 
 BUFFERS = rules.RULES  # the start rules by their config name: a live mapping, so a registered rule is allowed
 MODES = ("slots", "episodes")
+GATES = ("none", "success")
 
 
 def buffered_slots(ratio: float, num_envs: int, envs_key: str = "num_envs", mode_key: str = "mode") -> int:
@@ -126,6 +128,18 @@ class Config:
     doc="replace the lowest-return trajectory when full: on a strictly greater return, also on ties, or never",
     **buffers.EPISODIC_ARGS["admission"],
   )
+  # learnability rule (rules/learnability.py)
+  learn_min_tries: int = schema.field(
+    4, low=1, doc="learnability: tries before an always- or never-solved start is dropped"
+  )
+  learn_temperature: float = schema.field(0.3, low=1e-3, doc="learnability: rank weight rank^(-1/temperature)")
+  learn_staleness: float = schema.field(0.1, low=0.0, high=1.0, doc="learnability: share of draws by staleness")
+  # the success-gated ratio (rules/success_gate.py)
+  ratio_gate: str = schema.field(
+    "none", choices=GATES, doc="success: scale the ratio down as original-start success nears gate_target"
+  )
+  gate_target: float = schema.field(0.9, low=1e-3, high=1.0, doc="success gate: original-start success at ratio 0")
+  gate_rate: float = schema.field(0.02, low=1e-6, high=1.0, doc="success gate: running-average weight per episode")
   # start pools
   pool_size: Optional[int] = schema.field(None, low=1, doc="ready starts per pool (null: num_envs)")
   refresh: Optional[int] = schema.field(None, low=1, doc="pool rows redrawn per step (null: ceil(pool_size / 8))")
@@ -146,6 +160,7 @@ class State:
   origin: Origin  # [N]
   ep_return: jax.Array  # [N] undiscounted return so far
   traj: Any  # episodic buffer only: {'states': Snapshot [N, T], 'rewards': [N, T]}, else None
+  gate: Any  # success_gate.GateState with starts.ratio_gate 'success', else None
   originals: Pool
   buffered: Pool
   key: jax.Array
@@ -188,6 +203,7 @@ class Restarter:
     self.pool_size = cfg.pool_size or num_envs
     self.refresh = min(self.pool_size, cfg.refresh or -(-self.pool_size // 8))
     self.horizon = cfg.horizon or self.T
+    self.needs_success = kind.needs_success or cfg.ratio_gate == "success"
 
   def example_item(self, key=None, env_state=None):
     """One unbatched buffer item (the rule's `item`) of `env_state`, or of a reset: jitted, since an MJX
@@ -223,10 +239,17 @@ class Restarter:
     pool_env = self._reset(pool_key, self.pool_size)
     pool = pools.originals(pool_env, self.T)
     traj = self.rule.init_record(pool_env if env_state is None else env_state, n)
+    if self.needs_success and "success" not in pool_env.metrics:
+      raise ValueError(
+        f"starts: the env reports no 'success' metric, which starts.buffer {self.cfg.buffer!r} / "
+        f"starts.ratio_gate {self.cfg.ratio_gate!r} read; allowed: an env with one, or ratio_gate 'none' and "
+        f"a rule that needs none ({', '.join(k for k, r in rules.RULES.items() if not r.needs_success)})"
+      )
+    gate = success_gate.init() if self.cfg.ratio_gate == "success" else None
     z = jnp.zeros(n, jnp.int32)
     return State(
       env=env_state, t=z, steps=z, horizon=jnp.full(n, self.T, jnp.int32), from_buffer=jnp.zeros(n, bool),
-      origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj,
+      origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj, gate=gate,
       originals=pool, buffered=pool, key=key,
     )  # fmt: skip
 
@@ -265,16 +288,41 @@ class Restarter:
       episode_return=state.ep_return + nxt.reward, episode_length=state.steps + 1, metrics=nxt.metrics, t=state.t,
     )  # fmt: skip
     transition.update(self.rule.transition(state, pre))
-    state, buffer_state = self.record(state, pre, nxt.reward, done, buffer_state)
+    state, buffer_state = self.record(state, pre, nxt.reward, done, buffer_state, nxt.metrics.get("success"))
     state, starts = self.restart(state, done, buffer_state, ratio, train_steps)
     return state.replace(env=merge(done, starts.env, nxt)), transition, buffer_state
 
-  def record(self, state: State, pre, reward, done, buffer_state):
+  def record(self, state: State, pre, reward, done, buffer_state, success=None):
     """Account one step taken from `pre` (the env states acted in) with `reward` [N] and `done` [N] bool:
     (state, buffer_state), the episode returns and steps so far (`restart` zeroes them where done), then
-    the rule's `record` (episodic: the trajectories, every finished one offered to the buffer)."""
+    the rule's `record` (episodic: the trajectories, every finished one offered to the buffer). Where the
+    env reports `success` [N] (its metric at the step), the rule's `outcome` and the success gate see it."""
     state = state.replace(steps=state.steps + 1, ep_return=state.ep_return + reward)
-    return self.rule.record(state, pre, reward, done, buffer_state)
+    state, buffer_state = self.rule.record(state, pre, reward, done, buffer_state)
+    if success is None:
+      return state, buffer_state
+    buffer_state = self.rule.outcome(state, done, success, buffer_state)
+    if state.gate is not None:
+      cfg = self.cfg
+      gate = success_gate.update(
+        state.gate, done, state.from_buffer, success, target=cfg.gate_target, rate=cfg.gate_rate
+      )
+      state = state.replace(gate=gate)
+    return state, buffer_state
+
+  def ratio(self, state: State, ratio):
+    """The ratio in effect: `ratio`, scaled by the success gate with ``starts.ratio_gate`` 'success'."""
+    if state.gate is None:
+      return ratio
+    return jnp.asarray(ratio, jnp.float32) * success_gate.value(state.gate, target=self.cfg.gate_target)
+
+  def state_metrics(self, state: State, ratio) -> dict:
+    """Chunk-end metrics of the restart state: the gated ratio (`start_ratio`) and the gate's success rates."""
+    if state.gate is None:
+      return {}
+    g = state.gate
+    return {"start_ratio": self.ratio(state, ratio), "gate_success_original": g.original,
+            "gate_success_buffered": g.buffered, "gate_factor": g.factor}  # fmt: skip
 
   def restart(self, state: State, done, buffer_state, ratio, train_steps):
     """Which start each done env takes (`done` [N] bool), after `record`: (state, starts). Buffer slots
@@ -282,7 +330,9 @@ class Restarter:
     start (`take_starts`); both pools are refreshed (`refill`). `state.env` is left as it was: put
     `starts.env` in place with `merge` (a wrapper: the same `jnp.where(done, ...)` over its fields)."""
     k_slots, k_refill, k_next = jax.random.split(state.key, 3)
-    want_buf = done & self.buffer_slots(k_slots, ratio) & self.buffer_ready(buffer_state, train_steps)
+    want_buf = (
+      done & self.buffer_slots(k_slots, self.ratio(state, ratio)) & self.buffer_ready(buffer_state, train_steps)
+    )
     new, starts = take_starts(state.replace(key=k_next), done, want_buf)
     originals, buffered = refill(self, k_refill, new, buffer_state, train_steps)
     return new.replace(originals=originals, buffered=buffered), starts

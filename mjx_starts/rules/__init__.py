@@ -8,15 +8,17 @@ package, ``rules.RULES["name"] = MyRule`` before the config is built).
 from mjx_starts.rules.base import Rule
 from mjx_starts.rules.episodic import EpisodicStarts
 from mjx_starts.rules.flat import FlatStarts
+from mjx_starts.rules.learnability import LearnabilityStarts
 from mjx_starts.rules.none import NoStarts
 
 RULES = {
   "none": NoStarts,
   "flat": FlatStarts,
   "episodic": EpisodicStarts,
+  "learnability": LearnabilityStarts,
 }
 
-__all__ = ["RULES", "Rule", "NoStarts", "FlatStarts", "EpisodicStarts", "get"]
+__all__ = ["RULES", "Rule", "NoStarts", "FlatStarts", "EpisodicStarts", "LearnabilityStarts", "get"]
 
 
 def get(name: str) -> type:

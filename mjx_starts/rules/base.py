@@ -23,6 +23,7 @@ class Rule:
   """
 
   has_buffer = False  # whether the rule keeps a buffer and samples starts from it
+  needs_success = False  # whether the rule reads the env's ``success`` metric (`outcome`)
 
   def __init__(self, cfg, env, T: int, buffer=None):
     self.cfg, self.env, self.T, self.buffer = cfg, env, int(T), buffer
@@ -71,6 +72,12 @@ class Rule:
     """After a step (`state.steps` already counted): (state, buf); `pre` the env states acted in, `reward`
     [N], `done` [N] bool."""
     return state, buf
+
+  def outcome(self, state, done, success, buf):
+    """After `record`, where the env reports success: `success` [N] float32 (the ``success`` metric at the
+    step), `done` [N] bool; `state.origin` and `from_buffer` still describe the episodes that just ended.
+    Returns buf (the learnability rule counts each episode's success at the state it began from)."""
+    return buf
 
   def feed(self, buf, transitions, td_errors):
     """What the buffer takes from an agent's rollout [L, N] and its TD errors [L, N]: (buf, metrics)."""

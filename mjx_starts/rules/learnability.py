@@ -1,0 +1,163 @@
+"""The learnability start rule (beyond the paper; Rutherford et al. 2024, "sampling for learnability", with
+Prioritized Level Replay's rank prioritisation and staleness, Jiang et al. 2021): a FIFO of visited states,
+each start drawn by how learnable it is.
+
+Per stored state the rule counts the episodes begun there (`tries`) and those that ended in success
+(`wins`): the env's ``success`` metric at an episode's last step, the same signal our evaluation reads.
+p = wins / tries is the state's success rate and p(1-p) its learnability: highest at p = 1/2, 0 for a start
+the agent always or never solves. A state not tried yet scores 1/4, the highest, so new states get tried.
+
+- **Drop**: a state tried at least `learn_min_tries` times that was always or never solved is not drawn
+  again (until its slot is overwritten); while every stored state is dropped, starts are uniform.
+- **Rank**: the eligible states are ranked by learnability (ties share the better rank), and a state of
+  rank r has weight r^(-1/`learn_temperature`) (PLR's rank prioritisation with temperature beta).
+- **Staleness**: with weight `learn_staleness` (PLR's rho), the draw is mixed with one in proportion to
+  how long a state's score has gone without an update (record steps since its last finished episode).
+
+It reads only what the env reports, no TD error, so it runs the same under our agents and under Brax's
+trainers (`brax_starts.wrap_env_fn`), which give the env none. States are stored as the flat rule stores
+them: every `store_every`-th visited state, from the agent's rollout or (under Brax) at each step.
+A try counts only while its slot still holds the state the episode began at (`flat_buffer.current`).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from mjx_starts import flat_buffer, snapshot
+from mjx_starts.rules.flat import FlatStarts
+
+
+class LearnabilityStarts(FlatStarts):
+  has_buffer = True
+  needs_success = True
+
+  @classmethod
+  def make_buffer(cls, cfg, T: int):
+    return flat_buffer.make_flat(cfg.capacity, False, cfg.alpha, cfg.eps, cfg.priority)  # uniform storage
+
+  @classmethod
+  def refusal(cls, cfg):
+    return None  # no TD errors needed: Brax's trainers run it
+
+  # --- the buffer state: the flat buffer and per-slot counts --------------------------------------
+  def init_buffer(self, example_item):
+    c = self.cfg.capacity
+    return {
+      "flat": self.buffer.init(example_item),
+      "tries": jnp.zeros(c, jnp.float32),
+      "wins": jnp.zeros(c, jnp.float32),
+      "stamp": jnp.zeros(c, jnp.int32),  # `clock` at the slot's last update (written or tried)
+      "clock": jnp.zeros((), jnp.int32),  # record steps so far
+    }
+
+  def size(self, buf):
+    return self.buffer.size(buf["flat"])
+
+  def _add(self, buf, items):
+    """Add `items` [B] to the FIFO; the slots written start with no tries."""
+    flat = buf["flat"]
+    b = jax.tree.leaves(items)[0].shape[0]
+    skip = max(b - self.cfg.capacity, 0)
+    slots = (flat.pos + skip + jnp.arange(b - skip, dtype=jnp.int32)) % self.cfg.capacity
+    return {
+      "flat": self.buffer.add(flat, items),
+      "tries": buf["tries"].at[slots].set(0.0),
+      "wins": buf["wins"].at[slots].set(0.0),
+      "stamp": buf["stamp"].at[slots].set(buf["clock"]),
+      "clock": buf["clock"],
+    }
+
+  def add_visited(self, buf, transitions, td_errors):
+    every = self.cfg.store_every
+
+    def keep(x):
+      x = x[::every]
+      return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])
+
+    return self._add(buf, {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])})
+
+  def feed(self, buf, transitions, td_errors):
+    return self.add_visited(buf, transitions, td_errors), {}
+
+  def feed_step(self, buf, pre, t, count):
+    items = {"snap": snapshot.take(self.env, pre), "t": t}
+    due = (count // t.shape[0]) % self.cfg.store_every == 0
+    return jax.lax.cond(due, lambda b: self._add(b, items), lambda b: b, buf)
+
+  # --- outcomes: an episode's success counted at the state it began from ---------------------------
+  def outcome(self, state, done, success, buf):
+    o = state.origin
+    valid = done & state.from_buffer & (o.index >= 0)
+    valid &= self.buffer.current(buf["flat"], jnp.maximum(o.index, 0), o.sampled_at)
+    idx = jnp.where(valid, o.index, self.cfg.capacity)  # out of range: dropped by the scatter
+    win = jnp.where(valid, success, 0.0).astype(jnp.float32)
+    clock = buf["clock"] + 1
+    return {
+      **buf,
+      "tries": buf["tries"].at[idx].add(valid.astype(jnp.float32), mode="drop"),
+      "wins": buf["wins"].at[idx].add(win, mode="drop"),
+      "stamp": buf["stamp"].at[idx].set(clock, mode="drop"),
+      "clock": clock,
+    }
+
+  # --- sampling -------------------------------------------------------------------------------------
+  def probabilities(self, buf):
+    """[capacity] float32: each slot's probability per draw (module docstring)."""
+    return learnability_probabilities(
+      buf["tries"],
+      buf["wins"],
+      buf["stamp"],
+      buf["clock"],
+      self.size(buf),
+      min_tries=self.cfg.learn_min_tries,
+      temperature=self.cfg.learn_temperature,
+      staleness=self.cfg.learn_staleness,
+    )
+
+  def sample(self, buf, key, k: int):
+    flat = buf["flat"]
+    idx = jax.random.choice(key, self.cfg.capacity, (k,), p=self.probabilities(buf)).astype(jnp.int32)
+    return self.starts(flat, jax.tree.map(lambda x: x[idx], flat.items), idx)
+
+  def metrics(self, buf) -> dict:
+    stored = jnp.arange(self.cfg.capacity) < self.size(buf)
+    n = jnp.maximum(stored.sum(), 1).astype(jnp.float32)
+    tried = stored & (buf["tries"] > 0)
+    p = buf["wins"] / jnp.maximum(buf["tries"], 1.0)
+    dropped = stored & _dropped(buf["tries"], buf["wins"], self.cfg.learn_min_tries)
+    return {
+      "buffer_fill": self.size(buf).astype(jnp.float32),
+      "learn_tried_share": tried.sum() / n,
+      "learn_dropped_share": dropped.sum() / n,
+      "learn_success_mean": jnp.where(tried, p, 0.0).sum() / jnp.maximum(tried.sum(), 1),
+    }
+
+
+def _dropped(tries, wins, min_tries: int):
+  return (tries >= min_tries) & ((wins == 0) | (wins == tries))
+
+
+def learnability_probabilities(
+  tries, wins, stamp, clock, size, *, min_tries: int, temperature: float, staleness: float
+):
+  """Draw probabilities [C] of the learnability rule from per-slot `tries`, `wins` [C] float32, `stamp` [C]
+  int32 (the `clock` of each slot's last update) and the filled `size`: the rank of p(1-p) among the
+  eligible slots (not dropped, filled) with weight rank^(-1/temperature), mixed with `staleness` of a draw
+  in proportion to `clock - stamp`. Uniform over the filled slots while none is eligible."""
+  c = tries.shape[0]
+  stored = jnp.arange(c) < size
+  p = wins / jnp.maximum(tries, 1.0)
+  score = jnp.where(tries > 0, p * (1.0 - p), 0.25)
+  eligible = stored & ~_dropped(tries, wins, min_tries)
+  score = jnp.where(eligible, score, -1.0)
+  desc = -jnp.sort(-score)  # descending
+  rank = jnp.searchsorted(-desc, -score, side="left") + 1  # 1 + how many score strictly higher
+  h = jnp.where(eligible, rank.astype(jnp.float32) ** (-1.0 / temperature), 0.0)
+  p_score = h / jnp.maximum(h.sum(), 1e-30)
+  stale = jnp.where(eligible, (clock - stamp).astype(jnp.float32), 0.0)
+  p_stale = jnp.where(stale.sum() > 0, stale / jnp.maximum(stale.sum(), 1e-30), p_score)
+  mixed = (1.0 - staleness) * p_score + staleness * p_stale
+  uniform = stored / jnp.maximum(stored.sum(), 1)
+  return jnp.where(eligible.any(), mixed, uniform).astype(jnp.float32)

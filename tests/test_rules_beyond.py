@@ -1,0 +1,161 @@
+"""Start rules beyond the paper (`mjx_starts.rules.learnability`, `mjx_starts.rules.success_gate`): the
+learnability draw (rank of p(1-p), dropped always/never-solved slots, staleness), its counts of each
+episode's success at the state it began from (under `brax_starts.wrap_env_fn` too), and the success gate,
+which takes the ratio to 0 on a task solved from its original starts."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from envs.point_mass import PointMass
+from mjx_starts import brax_starts, config, ppo, restarts
+from mjx_starts.rules import learnability, success_gate
+
+PROBS = dict(min_tries=4, temperature=0.5, staleness=0.0)
+
+
+def test_learnability_ranks_p_one_minus_p_and_drops_the_always_and_never_solved():
+  # slots: always solved, never solved, p = 1/2, untried, p = 1/4, tried 2 of min 4 and always solved, empty
+  tries = jnp.array([8.0, 8.0, 8.0, 0.0, 8.0, 2.0, 0.0])
+  wins = jnp.array([8.0, 0.0, 4.0, 0.0, 2.0, 2.0, 0.0])
+  p = np.asarray(learnability.learnability_probabilities(tries, wins, jnp.zeros(7, jnp.int32), 0, 6, **PROBS))
+  # scores: -, -, 1/4, 1/4, 3/16, 0 (eligible: 2 tries < 4), - ; ranks 1, 1, 3, 4 -> weights r^-2
+  w = np.array([0.0, 0.0, 1.0, 1.0, 3.0**-2, 4.0**-2, 0.0])
+  np.testing.assert_allclose(p, w / w.sum(), rtol=1e-6)
+
+
+def test_learnability_staleness_mixes_in_the_longest_unscored():
+  tries, wins = jnp.array([2.0, 2.0, 2.0]), jnp.array([1.0, 1.0, 1.0])  # equal scores: uniform by rank
+  stamp = jnp.array([10, 7, 4], jnp.int32)
+  p = learnability.learnability_probabilities(tries, wins, stamp, 10, 3, min_tries=4, temperature=0.3, staleness=0.4)
+  stale = np.array([0.0, 3.0, 6.0]) / 9.0
+  np.testing.assert_allclose(np.asarray(p), 0.6 / 3 + 0.4 * stale, rtol=1e-6)
+
+
+def test_learnability_is_uniform_over_the_stored_while_every_one_is_dropped():
+  tries, wins = jnp.array([5.0, 5.0, 0.0, 0.0]), jnp.array([5.0, 0.0, 0.0, 0.0])
+  p = learnability.learnability_probabilities(tries, wins, jnp.zeros(4, jnp.int32), 0, 2, **PROBS)
+  np.testing.assert_array_equal(np.asarray(p), [0.5, 0.5, 0.0, 0.0])
+
+
+def _learn_wrapped(capacity):
+  cfg = restarts.Config(
+    buffer="learnability", ratio=0.5, horizon=3, capacity=capacity, pool_size=4, refresh=4, learn_min_tries=2
+  )
+  return brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
+
+
+def test_learnability_counts_every_buffered_episode_under_brax_wrap_env_fn():
+  """Through Brax's env interface (no TD errors): every episode that began at a buffered state and ended
+  adds one try to its slot (the buffer never wraps here, so every slot is still current), and a win where
+  it ended in success; the rule then samples only stored, not dropped slots."""
+  wrapped = _learn_wrapped(256)
+
+  @jax.jit
+  def run(key):
+    k0, k1 = jax.random.split(key)
+    state = wrapped.reset(jax.random.split(k0, 4))
+
+    def body(s, k):
+      s = wrapped.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1))
+      return s, (s.done, s.metrics["starts_buffered_per_step"], s.metrics["success"])
+
+    return jax.lax.scan(body, state, jax.random.split(k1, 40))
+
+  last, (done, buffered, success) = run(jax.random.PRNGKey(2))
+  buf = last.info["starts_buffer"]
+  ended = np.asarray(done) * np.asarray(buffered)
+  assert ended.sum() >= 8  # buffered episodes of 3 steps ran and ended
+  assert float(buf["tries"].sum()) == ended.sum()
+  assert float(buf["wins"].sum()) == (ended * np.asarray(success)).sum()
+  assert int(buf["flat"].count) == 160  # the 4 states acted in, every step
+
+
+def test_learnability_never_draws_a_slot_that_is_always_solved():
+  rule = restarts.make(
+    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3), envs.make("point_mass"), 4
+  ).rule
+  buf = rule.init_buffer({"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)})
+  buf = rule._add(buf, {"snap": {"x": jnp.arange(16.0).reshape(8, 2)}, "t": jnp.zeros(8, jnp.int32)})
+  buf = {**buf, "tries": jnp.array([3.0, 3, 3, 3, 0, 0, 0, 0]), "wins": jnp.array([3.0, 0, 1, 2, 0, 0, 0, 0])}
+  draws = np.asarray(jax.vmap(lambda k: rule.sample(buf, k, 64)[3].index)(jax.random.split(jax.random.PRNGKey(0), 50)))
+  counts = np.bincount(draws.ravel(), minlength=8)
+  assert counts[0] == counts[1] == 0  # always and never solved: dropped
+  # the rest as the draw's probabilities say: the 4 untried (score 1/4) at rank 1, p = 1/3 and 2/3 (2/9) at
+  # rank 5, weight 5^(-1/0.3) each; 3,200 draws, within 4 standard deviations
+  w = np.array([0, 0, 5 ** (-1 / 0.3), 5 ** (-1 / 0.3), 1, 1, 1, 1])
+  np.testing.assert_allclose(np.asarray(rule.probabilities(buf)), w / w.sum(), rtol=1e-5)
+  sd = np.sqrt(3200 * w / w.sum() * (1 - w / w.sum()))
+  assert (np.abs(counts - 3200 * w / w.sum()) <= 4 * sd + 1).all(), counts
+
+
+# --- the success gate -------------------------------------------------------------------------------
+def test_gate_falls_to_zero_as_original_success_reaches_the_target():
+  g, n = success_gate.init(), 4
+  done, from_buffer, success = jnp.ones(n, bool), jnp.zeros(n, bool), jnp.ones(n)
+  values = []
+  for _ in range(40):
+    g = success_gate.update(g, done, from_buffer, success, target=0.9, rate=0.05)
+    values.append(float(success_gate.value(g, target=0.9)))
+  k = np.arange(1, 41)
+  original = 1 - 0.95 ** (4 * k)  # 4 successful original episodes per step
+  np.testing.assert_allclose(values, np.clip(1 - original / 0.9, 0, 1), atol=1e-6)
+  assert values[-1] == 0.0 and values[0] > 0.75
+
+
+def test_gate_shrinks_while_buffered_starts_are_mastered_and_original_success_is_flat():
+  g = success_gate.init().replace(buffered=jnp.float32(1.0))
+  done, from_buffer, success = jnp.ones(4, bool), jnp.array([True, True, False, False]), jnp.array([1.0, 1, 0, 0])
+  for _ in range(10):
+    g = success_gate.update(g, done, from_buffer, success, target=0.9, rate=0.05)
+  np.testing.assert_allclose(float(g.factor), 0.95**20, rtol=1e-5)  # 2 mastered buffered episodes per step
+  assert float(g.original) == 0.0
+  # once original-start success rises, the factor grows back toward 1
+  for _ in range(10):
+    g = success_gate.update(g, done, from_buffer, jnp.ones(4), target=0.9, rate=0.05)
+  assert float(g.factor) > 0.95**20 + 0.1
+
+
+SOLVED_PPO = (
+  "env=point_mass",
+  "total_steps=1536",
+  "eval.every=512",
+  "eval.episodes=1",
+  "ppo.num_envs=4",
+  "ppo.unroll_length=32",
+  "ppo.num_minibatches=2",
+  "ppo.update_epochs=1",
+  "ppo.hidden=[8]",
+  "starts.buffer=flat",
+  "starts.ratio=0.5",
+  "starts.horizon=4",
+  "starts.capacity=64",
+  "starts.ratio_gate=success",
+  "starts.gate_rate=0.5",
+)
+
+
+@pytest.mark.slow  # two small PPO programs, ~1 min on 2 cores
+def test_gate_takes_the_ratio_to_zero_on_a_task_solved_from_its_original_start():
+  """PointMass with a 10 m goal radius, where every episode succeeds at once: with the gate no episode ever
+  starts from the buffer (the first original-start episodes close it before the buffer is fed), while the
+  same run without the gate spends about half its steps in buffered episodes."""
+  env = PointMass(threshold=10.0)
+  gated = ppo.make(config.load(None, SOLVED_PPO), env)
+  _, m = jax.jit(gated.train)(jax.random.PRNGKey(0))
+  assert np.asarray(m["start_ratio"]).tolist() == [0.0, 0.0, 0.0]
+  assert float(m["gate_success_original"][0]) > 0.99 and np.asarray(m["gate_factor"]).tolist() == [1.0] * 3
+  assert np.asarray(m["buffered_step_share"]).tolist() == [0.0, 0.0, 0.0]
+  plain = ppo.make(config.load(None, SOLVED_PPO + ("starts.ratio_gate=none",)), env)
+  _, m = jax.jit(plain.train)(jax.random.PRNGKey(0))
+  assert "start_ratio" not in m and float(m["buffered_step_share"][-1]) > 0.3
+
+
+def test_the_gate_and_learnability_need_a_success_metric():
+  cfg = restarts.Config(buffer="flat", ratio=0.5, ratio_gate="success")
+  for cfg in (cfg, restarts.Config(buffer="learnability", ratio=0.5)):
+    r = restarts.make(cfg, envs.make("halfcheetah"), 2)
+    with pytest.raises(ValueError, match="reports no 'success' metric"):
+      jax.eval_shape(r.init, jax.random.PRNGKey(0))

@@ -14,6 +14,7 @@ Tasks (`TASKS`): the settings of each are below, beside the buffer each arm uses
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import os
@@ -128,16 +129,18 @@ TASKS = {
 }
 
 
-def run(task: str, arm: str, seed: int, steps=None, evals=None) -> dict:
+def run(task: str, arm: str, seed: int, steps=None, evals=None, starts=None) -> dict:
   """One Brax training run of `task`'s `arm` ('baseline' or 'buffer'): its evaluation curve and wall-clock.
 
   Both arms train through `brax_starts.wrap_env_fn` with fresh original starts (the baseline at ratio
   0, no buffer), so the arms differ only by the buffer and both read success as our evaluation does
   (``success_at_end``). Brax's own ``AutoResetWrapper`` restarts each env at its first state and keeps
   the env's ``info``: on FetchReach one goal per env for the whole run, and on the Thrower a ball that
-  stays ``landed``, so every later episode ends at once.
+  stays ``landed``, so every later episode ends at once. `starts`: the buffer arm's `restarts.Config`
+  (default: the task's).
   """
   trainer, env_name, kw, total, num_evals, cfg = TASKS[task]
+  cfg = starts or cfg
   train = brax_ppo.train if trainer == "ppo" else brax_sac.train
   curve = []
 
@@ -165,7 +168,24 @@ def run(task: str, arm: str, seed: int, steps=None, evals=None) -> dict:
     seed=seed,
     **kw,
   )
-  return {"task": task, "arm": arm, "seed": seed, "wall_s": round(time.time() - t, 1), "curve": curve}
+  out = {"task": task, "arm": arm, "seed": seed, "wall_s": round(time.time() - t, 1), "curve": curve}
+  return {**out, "starts": dataclasses.asdict(cfg)} if arm == "buffer" else out
+
+
+def starts_config(task: str, overrides: list) -> restarts.Config:
+  """The task's buffer `restarts.Config` with ``KEY=VALUE`` `overrides` (values read as YAML), checked."""
+  import yaml
+
+  fields = {}
+  for item in overrides:
+    key, sep, value = item.partition("=")
+    if not sep:
+      raise SystemExit(f"--starts: got {item!r}; allowed: KEY=VALUE, a field of restarts.Config")
+    fields[key] = yaml.safe_load(value)
+  try:
+    return dataclasses.replace(TASKS[task][5], **fields)
+  except (TypeError, ValueError) as e:
+    raise SystemExit(f"--starts: {e}")
 
 
 def table(task: str, runs: list) -> str:
@@ -173,7 +193,8 @@ def table(task: str, runs: list) -> str:
   cfg = TASKS[task][5]
   rows = [dict(c, ratio=0.0 if r["arm"] == "baseline" else cfg.ratio, seed=r["seed"]) for r in runs for c in r["curve"]]
   metric = "eval_any_success" if "thrower" in task else "eval_success"
-  return summary.format_table(summary.arms(rows, metric=metric), buffer=cfg.buffer)
+  buffer = next((r["starts"]["buffer"] for r in runs if "starts" in r), cfg.buffer)
+  return summary.format_table(summary.arms(rows, metric=metric), buffer=buffer)
 
 
 def main():
@@ -184,6 +205,10 @@ def main():
   p.add_argument("--steps", type=int, help="override the task's total steps")
   p.add_argument("--evals", type=int, help="override the task's number of evaluations")
   p.add_argument("--out", help="write the runs and the table here (JSON)")
+  p.add_argument(
+    "--starts", nargs="+", default=[], metavar="KEY=VALUE",
+    help="the buffer arm's starts: fields over the task's, e.g. buffer=learnability ratio_gate=success",
+  )  # fmt: skip
   p.add_argument("--table", nargs="+", metavar="JSON", help="only print the table of runs written before (one task)")
   a = p.parse_args()
   if a.table:
@@ -192,10 +217,10 @@ def main():
     return
   if not a.task:
     p.error("--task is required (or --table)")
-  runs = []
+  runs, starts = [], starts_config(a.task, a.starts)
   for arm in a.arms:
     for seed in a.seeds:
-      r = run(a.task, arm, seed, a.steps, a.evals)
+      r = run(a.task, arm, seed, a.steps, a.evals, starts)
       runs.append(r)
       last = r["curve"][-1] if r["curve"] else {}
       print(f"{a.task} {arm} seed {seed}: {r['wall_s']} s, final {last}", flush=True)

@@ -134,6 +134,10 @@ class Config:
   )
   learn_temperature: float = schema.field(0.3, low=1e-3, doc="learnability: rank weight rank^(-1/temperature)")
   learn_staleness: float = schema.field(0.1, low=0.0, high=1.0, doc="learnability: share of draws by staleness")
+  # novelty rule (rules/novelty.py)
+  novelty_cell: float = schema.field(0.1, low=1e-6, doc="novelty: side of a cell, in qpos units")
+  novelty_dims: int = schema.field(2, low=1, high=6, doc="novelty: the first qpos coordinates cells are made of")
+  novelty_buckets: int = schema.field(4096, low=1, doc="novelty: visit counters (cells are hashed into them)")
   # the success-gated ratio (rules/success_gate.py)
   ratio_gate: str = schema.field(
     "none", choices=GATES, doc="success: scale the ratio down as original-start success nears gate_target"

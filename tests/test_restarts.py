@@ -143,7 +143,9 @@ def test_config_errors_name_the_field():
   # restarts.Config is the starts: section; built in code it is checked as from YAML, keys named so.
   with pytest.raises(ValueError, match="^starts.mode: got 'sometimes'; allowed: slots, episodes$"):
     restarts.Config(mode="sometimes")
-  with pytest.raises(ValueError, match="^starts.buffer: got 'fifo'; allowed: none, flat, episodic, learnability$"):
+  with pytest.raises(
+    ValueError, match="^starts.buffer: got 'fifo'; allowed: none, flat, episodic, learnability, novelty$"
+  ):
     restarts.Config(buffer="fifo")
   with pytest.raises(ValueError, match="^starts.horizon: got 0; allowed: >= 1$"):
     restarts.Config(horizon=0)

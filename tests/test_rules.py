@@ -114,6 +114,7 @@ def test_agents_come_from_one_registry_and_an_unknown_one_is_a_config_error():
 def test_an_unknown_rule_is_refused_naming_the_field_and_the_registered_ones(recent):
   assert config.load(None, ("starts.buffer=recent",)).starts.buffer == "recent"
   with pytest.raises(
-    config.ConfigError, match="^starts.buffer: got 'fifo'; allowed: none, flat, episodic, learnability, recent$"
+    config.ConfigError,
+    match="^starts.buffer: got 'fifo'; allowed: none, flat, episodic, learnability, novelty, recent$",
   ):
     config.load(None, ("starts.buffer=fifo",))

@@ -11,7 +11,7 @@ import pytest
 import envs
 from envs.point_mass import PointMass
 from mjx_starts import brax_starts, config, ppo, restarts
-from mjx_starts.rules import learnability, success_gate
+from mjx_starts.rules import learnability, novelty, success_gate
 
 PROBS = dict(min_tries=4, temperature=0.5, staleness=0.0)
 
@@ -159,3 +159,36 @@ def test_the_gate_and_learnability_need_a_success_metric():
     r = restarts.make(cfg, envs.make("halfcheetah"), 2)
     with pytest.raises(ValueError, match="reports no 'success' metric"):
       jax.eval_shape(r.init, jax.random.PRNGKey(0))
+
+
+# --- novelty ----------------------------------------------------------------------------------------
+def test_novelty_prefers_the_least_visited_cell():
+  visits = jnp.array([0.0, 3.0, 15.0, 99.0])
+  cells = jnp.array([3, 0, 1, 2, 0, 0], jnp.int32)  # slot -> cell; the last two slots are not filled
+  p = np.asarray(novelty.novelty_probabilities(visits, cells, 4))
+  w = np.array([1 / 10, 1, 1 / 2, 1 / 4, 0, 0])
+  np.testing.assert_allclose(p, w / w.sum(), rtol=1e-6)
+  assert p.argmax() == 1  # the slot in the unvisited cell
+
+
+def test_novelty_counts_visits_per_cell_under_brax_wrap_env_fn():
+  """Each step adds one visit to the cell of every state acted in; stored states keep their cells."""
+  cfg = restarts.Config(buffer="novelty", ratio=0.5, horizon=3, capacity=256, pool_size=4, refresh=4, novelty_cell=0.25)
+  wrapped = brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
+
+  @jax.jit
+  def run(key):
+    k0, k1 = jax.random.split(key)
+    state = wrapped.reset(jax.random.split(k0, 4))
+
+    def body(s, k):
+      qpos = s.pipeline_state.qpos
+      return wrapped.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1)), qpos
+
+    return jax.lax.scan(body, state, jax.random.split(k1, 30))
+
+  last, qpos = run(jax.random.PRNGKey(3))
+  buf = last.info["starts_buffer"]
+  ids = np.asarray(novelty.cell_ids(qpos, 0.25, 4096)).ravel()
+  np.testing.assert_array_equal(np.asarray(buf["visits"]), np.bincount(ids, minlength=4096))
+  np.testing.assert_array_equal(np.asarray(buf["cell"])[:120], ids)  # stored in step order, 4 per step

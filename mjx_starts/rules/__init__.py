@@ -10,15 +10,17 @@ from mjx_starts.rules.episodic import EpisodicStarts
 from mjx_starts.rules.flat import FlatStarts
 from mjx_starts.rules.learnability import LearnabilityStarts
 from mjx_starts.rules.none import NoStarts
+from mjx_starts.rules.novelty import NoveltyStarts
 
 RULES = {
   "none": NoStarts,
   "flat": FlatStarts,
   "episodic": EpisodicStarts,
   "learnability": LearnabilityStarts,
+  "novelty": NoveltyStarts,
 }
 
-__all__ = ["RULES", "Rule", "NoStarts", "FlatStarts", "EpisodicStarts", "LearnabilityStarts", "get"]
+__all__ = ["RULES", "Rule", "NoStarts", "FlatStarts", "EpisodicStarts", "LearnabilityStarts", "NoveltyStarts", "get"]
 
 
 def get(name: str) -> type:

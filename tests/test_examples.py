@@ -94,9 +94,10 @@ def test_import_leaves_the_device_count_alone_on_a_four_core_machine():
   assert f"--{runtime.DEVICE_COUNT}={runtime.cpu_devices()}" in runtime.xla_flags("").split()
 
 
-# The buffers' block in `make test` (~20 s); Brax's hopper compiles for a minute or more on 2 cores: `slow`.
+# The buffers' block in `make test` (~20 s); Brax's hopper compiles for minutes on 2 cores: `heavy` (kept out
+# of CI, whose suite had grown to 36 min; `pytest -m heavy tests/test_examples.py` runs it).
 QUICK = [("README.md", "### The buffers")]
-BLOCKS = [pytest.param(w, marks=() if w in QUICK else pytest.mark.slow) for w in SMALLER if "Brax's" not in w[1]]
+BLOCKS = [pytest.param(w, marks=() if w in QUICK else pytest.mark.heavy) for w in SMALLER if "Brax's" not in w[1]]
 
 
 @pytest.mark.parametrize("where", BLOCKS, ids=lambda w: w[1].strip("# "))
@@ -104,8 +105,12 @@ def test_block_runs_as_pasted(tmp_path, where):
   assert _run_block(tmp_path, where, FOUR_CORES) == 1
 
 
-@pytest.mark.slow  # Brax's PPO compiles for a minute or two on 2 cores
-@pytest.mark.parametrize("devices", [1, 2, 4])
+# Brax's PPO compiles for minutes on 2 cores: CI (`slow`) runs the count that broke the pasted example
+# (2 host devices, as on a 2-core laptop); 1 and 4 are `heavy`.
+@pytest.mark.slow
+@pytest.mark.parametrize(
+  "devices", [pytest.param(1, marks=pytest.mark.heavy), 2, pytest.param(4, marks=pytest.mark.heavy)]
+)
 @pytest.mark.parametrize("where", [w for w in SMALLER if "Brax's" in w[1]], ids=lambda w: w[0])
 def test_brax_block_runs_as_pasted_on_any_device_count(tmp_path, where, devices):
   flags = None if devices == 1 else f"--{runtime.DEVICE_COUNT}={devices}"

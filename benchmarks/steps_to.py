@@ -4,7 +4,7 @@ For each run folder and start ratio: how many seeds reach `--level` (default 0.9
 each seed's first such step, their mean ± standard error with a seed that never got there counted at
 the run's last step (censored), the same on a coarser evaluation grid (`--grid`, default 10,000 steps:
 SB3's anchors evaluate every 10k), and the mean final success. The DDPG tables of docs/figure2.md and
-docs/ddpg_old_defaults.md come from it:
+docs/ddpg.md come from it:
 
   python benchmarks/steps_to.py runs/fig2_fetch_reach_ddpg_baseline runs/fig2_fetch_reach_ddpg_episodic
 """

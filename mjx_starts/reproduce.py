@@ -365,7 +365,7 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   return png, md, table
 
 
-ANCHOR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "anchors")
+ANCHOR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "data", "anchors")
 
 
 def anchor_curve(algo: str, folder: str = ANCHOR_DIR):

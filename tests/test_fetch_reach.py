@@ -147,7 +147,7 @@ def test_blocked_gripper_ignores_the_finger_action(env):
 
 
 # Gymnasium-Robotics' FetchReach-v4 (1.4.2, MuJoCo 3.3.7), per-step gripper displacement along the moved
-# axis (m), from docs/anchors/fetch_reach_real.json (`benchmarks/anchors/fetch_reach_real.py`): the mean
+# axis (m), from docs/data/anchors/fetch_reach_real.json (`benchmarks/anchors/fetch_reach_real.py`): the mean
 # of the [-1,0,0,0] and [0,0,1,0] runs held for 5 steps, and [1,0,0,0] once then zeros.
 REAL_HELD = (0.0305, 0.0334, 0.0330, 0.0330, 0.0330)
 REAL_ONCE = (0.0302, 0.0026)

@@ -183,7 +183,7 @@ def markdown(res: dict) -> str:
 def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   p.add_argument("--episodes", type=int, default=4096)
-  p.add_argument("--out", default="docs/anchors/fetch_reach_real.json")
+  p.add_argument("--out", default="docs/data/anchors/fetch_reach_real.json")
   args = p.parse_args(argv)
   import gymnasium_robotics
   import mujoco

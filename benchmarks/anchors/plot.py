@@ -1,6 +1,6 @@
 """Greedy success vs env steps for the SB3 anchor runs: one line per (env, algo), mean over seeds, each seed thin.
 
-  .venv-anchors/bin/python benchmarks/anchors/plot.py docs/anchors/*_seed*.json --out docs/anchors/sb3.png
+  .venv-anchors/bin/python benchmarks/anchors/plot.py docs/data/anchors/*_seed*.json --out docs/data/anchors/sb3.png
 
 Also prints a markdown table: per run, the first evaluation step at >= 90 % greedy success, the final
 success and the training throughput (env steps/s).
@@ -51,7 +51,7 @@ def table(groups) -> str:
 def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   p.add_argument("jsons", nargs="+")
-  p.add_argument("--out", default="docs/anchors/sb3.png")
+  p.add_argument("--out", default="docs/data/anchors/sb3.png")
   args = p.parse_args(argv)
   groups = load(args.jsons)
   fig, ax = plt.subplots(figsize=(7, 4.2))

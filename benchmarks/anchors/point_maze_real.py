@@ -376,7 +376,7 @@ def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   p.add_argument("--episodes", type=int, default=512)
   p.add_argument("--mazes", default="umaze,medium,large")
-  p.add_argument("--out", default="docs/anchors/point_maze_real.json")
+  p.add_argument("--out", default="docs/data/anchors/point_maze_real.json")
   args = p.parse_args(argv)
   import gymnasium_robotics
   import mujoco

@@ -3,7 +3,7 @@
 Run in ``.venv-anchors`` (``make anchors``; mujoco 3.3.7, gymnasium-robotics 1.4.2, SB3 2.9.2, torch CPU):
 
   .venv-anchors/bin/python benchmarks/anchors/sb3.py --env ours --algo ddpg --seeds 0 1 2 --steps 100000 \\
-      --out docs/anchors
+      --out docs/data/anchors
   .venv-anchors/bin/python benchmarks/anchors/sb3.py --env real --algo ppo --seeds 0 1 --steps 300000
   .venv-anchors/bin/python benchmarks/anchors/sb3.py --env real --algo ddpg --seeds 0 --dry   # 2,000 steps
 
@@ -256,12 +256,12 @@ def main(argv=None):
     help="end a seed at its first evaluation with greedy success >= this (its steps to that level are known; "
     "the JSON records `stopped_at`); seeds that never get there run all --steps",
   )
-  p.add_argument("--out", default="docs/anchors")
+  p.add_argument("--out", default="docs/data/anchors")
   p.add_argument("--dry", action="store_true", help="2,000 steps, evaluation every 1,000 (5 episodes), to /tmp")
   args = p.parse_args(argv)
   if args.dry:
     args.steps, args.eval_every, args.eval_episodes = 2000, 1000, 5
-    if args.out == "docs/anchors":
+    if args.out == "docs/data/anchors":
       args.out = "/tmp/anchors_dry"
   os.makedirs(args.out, exist_ok=True)
   for seed in args.seeds:

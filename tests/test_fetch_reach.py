@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import rollouts
 
 from envs.fetch_reach import FetchReach
 from mjx_starts import snapshot
@@ -19,31 +20,11 @@ def env():
 
 @pytest.fixture(scope="module")
 def fns(env):
-  reset = jax.jit(jax.vmap(env.reset))
-  step = jax.jit(jax.vmap(env.step))
-
-  @jax.jit
-  def rollout(state, actions):  # actions [K, N, 4] -> per-step (qpos, qvel, obs, reward, done)
-    def body(s, a):
-      s = jax.vmap(env.step)(s, a)
-      return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
-
-    return jax.lax.scan(body, state, actions)
-
-  return reset, step, rollout
+  return rollouts.compiled(env)  # rollout: per-step (qpos, qvel, obs, reward, done, success)
 
 
-def _actions(key, k=K, n=N):
-  return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
-
-
-def _chained(rollout, state, key, steps):
-  """`rollout` of `steps` (a multiple of K) random actions as K-step calls: (final state, outputs [steps, ...])."""
-  outs = []
-  for k in jax.random.split(key, steps // K):
-    state, out = rollout(state, _actions(k))
-    outs.append(out)
-  return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
+def _actions(key):
+  return rollouts.random_actions(key, K, N, 4)
 
 
 def test_sizes_and_dtypes(env, fns):
@@ -104,7 +85,9 @@ def test_reward_is_distance_rule_and_never_done(env, fns):
 def test_no_termination_or_truncation_over_long_random_rollout(env, fns):
   reset, _, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(5), N))
-  _, (qpos, _, obs, reward, done, _) = _chained(rollout, s, jax.random.PRNGKey(6), 2 * env.episode_length)
+  _, (qpos, _, obs, reward, done, _) = rollouts.chained(
+    rollout, s, jax.random.PRNGKey(6), 2 * env.episode_length, K, N, 4
+  )
   assert np.all(np.asarray(done) == 0.0)  # the env never truncates: the restarts wrapper does
   assert np.all(np.isfinite(np.asarray(obs)))
   assert np.all(np.abs(np.asarray(qpos[..., :3])) <= 0.25 + 0.02)  # workspace clip holds

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import rollouts
 
 import envs
 from envs.fetch_reach_joints import FetchReachJoints
@@ -21,31 +22,12 @@ def env():
 
 @pytest.fixture(scope="module")
 def fns(env):
-  reset = jax.jit(jax.vmap(env.reset))
-
-  @jax.jit
-  def rollout(state, actions):  # actions [K, N, 4] -> per-step (qpos, qvel, obs, reward, done, success, distance)
-    def body(s, a):
-      s = jax.vmap(env.step)(s, a)
-      d = s.pipeline_state
-      return s, (d.qpos, d.qvel, s.obs, s.reward, s.done, s.metrics["success"], s.metrics["distance"])
-
-    return jax.lax.scan(body, state, actions)
-
+  reset, _, rollout = rollouts.compiled(env, metrics=("distance",))  # + the distance, per step
   return reset, rollout
 
 
-def _actions(key, k=K, n=N):
-  return jax.random.uniform(key, (k, n, 4), minval=-1.0, maxval=1.0)
-
-
-def _chained(rollout, state, key, steps):
-  """`rollout` of `steps` (a multiple of K) random actions as K-step calls: (final state, outputs [steps, ...])."""
-  outs = []
-  for k in jax.random.split(key, steps // K):
-    state, out = rollout(state, _actions(k))
-    outs.append(out)
-  return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
+def _actions(key):
+  return rollouts.random_actions(key, K, N, 4)
 
 
 def _goal_joints(env, keys):
@@ -139,7 +121,9 @@ def test_goal_fallback_is_not_solved():
 def test_no_termination_over_long_random_rollout(env, fns):
   reset, rollout = fns
   s = reset(jax.random.split(jax.random.PRNGKey(5), N))
-  _, (qpos, _, obs, reward, done, _, _) = _chained(rollout, s, jax.random.PRNGKey(6), 2 * env.episode_length)
+  _, (qpos, _, obs, reward, done, _, _) = rollouts.chained(
+    rollout, s, jax.random.PRNGKey(6), 2 * env.episode_length, K, N, 4
+  )
   assert np.all(np.asarray(done) == 0.0)  # the env never truncates: the restarts wrapper does
   assert np.all(np.isfinite(np.asarray(obs)))
   lo, hi = env.mj_model.jnt_range[:, 0], env.mj_model.jnt_range[:, 1]

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import rollouts
 
 import envs
 from envs.thrower import Thrower
@@ -21,18 +22,7 @@ def env():
 
 @pytest.fixture(scope="module")
 def fns(env):
-  reset = jax.jit(jax.vmap(env.reset))
-  step = jax.jit(jax.vmap(env.step))
-
-  @jax.jit
-  def rollout(state, actions):  # actions [K, N, 7]
-    def body(s, a):
-      s = jax.vmap(env.step)(s, a)
-      return s, (s.pipeline_state.qpos, s.pipeline_state.qvel, s.obs, s.reward, s.done, s.metrics["success"])
-
-    return jax.lax.scan(body, state, actions)
-
-  return reset, step, rollout
+  return rollouts.compiled(env)  # rollout: actions [K, N, 7]
 
 
 def _free_ball(env, state, pos, vel):

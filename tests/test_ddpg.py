@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import tiny
 from tiny import DDPG as TINY
 
 import envs
@@ -187,25 +188,17 @@ def test_resume_restores_replay_noise_and_start_buffer_exactly(tmp_path):
   from mjx_starts import runner
 
   base = (
-    "env=point_mass",
-    "agent=ddpg",
-    "total_steps=800",
-    "eval.every=200",
-    "eval.episodes=2",
-    "ddpg.num_envs=4",
-    "ddpg.steps_per_update=10",
-    "ddpg.updates_per_step=2",
-    "ddpg.hidden=[8,8,8]",
-    "ddpg.batch_size=16",
-    "ddpg.warmup_steps=40",
-    "ddpg.replay_capacity=512",
-    "ddpg.adapt_every=2",
-    "starts.buffer=flat",
-    "starts.ratio=0.25",
-    "starts.horizon=4",
-    "starts.capacity=64",
-    "starts.prioritized=true",
-  ) + PARAM_NOISE
+    tiny.DDPG_SMALL
+    + (
+      "eval.every=200",
+      "starts.buffer=flat",
+      "starts.ratio=0.25",
+      "starts.horizon=4",
+      "starts.capacity=64",
+      "starts.prioritized=true",
+    )
+    + PARAM_NOISE
+  )
   resumed = config.load(None, base + ("name=resumed",))
   runner.run(resumed, str(tmp_path), max_chunks=2, progress=False)
   runner.run(resumed, str(tmp_path), resume=True, max_chunks=2, progress=False)

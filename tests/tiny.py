@@ -43,8 +43,8 @@ PPO_PARITY = (
   "ppo.advantage=td_lambda",
   "ppo.recompute_advantages=true",
 )
-# DDPG with an episodic buffer, two chunks (test_loop pins it with ddpg.PARAM_NOISE_OVERRIDES).
-DDPG_EPISODIC = (
+# A small DDPG, two chunks of 400 steps: DDPG_EPISODIC's agent (test_ddpg's resume test adds a flat buffer).
+DDPG_SMALL = (
   "env=point_mass",
   "agent=ddpg",
   "total_steps=800",
@@ -58,6 +58,9 @@ DDPG_EPISODIC = (
   "ddpg.warmup_steps=40",
   "ddpg.replay_capacity=512",
   "ddpg.adapt_every=2",
+)
+# DDPG with an episodic buffer, two chunks (test_loop pins it with ddpg.PARAM_NOISE_OVERRIDES).
+DDPG_EPISODIC = DDPG_SMALL + (
   "starts.buffer=episodic",
   "starts.ratio=0.25",
   "starts.num_main=4",

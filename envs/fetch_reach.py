@@ -38,17 +38,15 @@ Speed: see ``benchmarks/README.md``, "Environments".
 
 from __future__ import annotations
 
-import os
-
 import jax
 import jax.numpy as jnp
 import mujoco
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs import placement
+from envs import fetch_reach_task as task, placement
 
-_XML = os.path.join(os.path.dirname(__file__), "fetch_reach.xml")
+_XML = task.XML
 
 
 def first_unsolved(candidates: jax.Array, distances: jax.Array, threshold: float, fallback: jax.Array) -> jax.Array:
@@ -68,7 +66,7 @@ class ReachBase(Env):
   `_sample_goal`, `_ctrl` (the servo targets of a clipped action) and `_obs`, and its `observation_size`.
   """
 
-  episode_length = 50
+  episode_length = task.EPISODE_LENGTH
 
   def __init__(self, xml: str, n_substeps: int, action_scale: float, distance_threshold: float, num_goal_draws: int):
     self.mj_model = mujoco.MjModel.from_xml_path(xml)
@@ -123,11 +121,11 @@ class FetchReach(ReachBase):
 
   def __init__(
     self,
-    n_substeps: int = 4,
-    action_scale: float = 0.05,
-    target_range: float = 0.15,
-    distance_threshold: float = 0.05,
-    num_goal_draws: int = 8,
+    n_substeps: int = task.N_SUBSTEPS,
+    action_scale: float = task.ACTION_SCALE,
+    target_range: float = task.TARGET_RANGE,
+    distance_threshold: float = task.DISTANCE_THRESHOLD,
+    num_goal_draws: int = task.NUM_GOAL_DRAWS,
   ):
     super().__init__(_XML, n_substeps, action_scale, distance_threshold, num_goal_draws)
     self.target_range = target_range

@@ -27,12 +27,19 @@ on every step (its value at the last step is the episode's success, which SB3 re
 from __future__ import annotations
 
 import os
+import sys
 
 import mujoco
 import numpy as np
 
-XML = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "envs", "fetch_reach.xml")
-EPISODE_LENGTH = 50
+ROOT = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."))
+if ROOT not in sys.path:
+  sys.path.insert(0, ROOT)
+
+from envs import fetch_reach_task as task  # noqa: E402  (constants only: the MJX env's defaults)
+
+XML = task.XML
+EPISODE_LENGTH = task.EPISODE_LENGTH
 
 
 class NativeFetchReach:
@@ -43,11 +50,11 @@ class NativeFetchReach:
 
   def __init__(
     self,
-    n_substeps: int = 4,
-    action_scale: float = 0.05,
-    target_range: float = 0.15,
-    distance_threshold: float = 0.05,
-    num_goal_draws: int = 8,
+    n_substeps: int = task.N_SUBSTEPS,
+    action_scale: float = task.ACTION_SCALE,
+    target_range: float = task.TARGET_RANGE,
+    distance_threshold: float = task.DISTANCE_THRESHOLD,
+    num_goal_draws: int = task.NUM_GOAL_DRAWS,
     xml: str = XML,
   ):
     self.model = mujoco.MjModel.from_xml_path(os.path.normpath(xml))

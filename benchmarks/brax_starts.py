@@ -6,7 +6,8 @@ other (Brax's trainers are host loops, not vmappable). Per seed: the evaluation 
 ``Evaluator``: greedy actions, from the original starts only), steps to the first success and to 90 %
 success; per arm the `mjx_starts.summary` table. Writes JSON (``--out``).
 
-    python benchmarks/brax_starts.py --task ppo_point_mass_far --seeds 0 1 2 3 4 --out docs/data/brax/ppo_point_mass_far.json
+    python benchmarks/brax_starts.py --task ppo_point_mass_far --seeds 0 1 2 3 4 \\
+        --out docs/data/brax/ppo_point_mass_far.json
 
 Tasks (`TASKS`): the settings of each are below, beside the buffer each arm uses.
 """

@@ -3,8 +3,8 @@
   python train.py --config configs/inverted_pendulum_ddpg.yaml --out runs            # ours, 3 seeds x 30k
   .venv-anchors/bin/python benchmarks/anchors/sb3.py --env pendulum --algo ddpg --seeds 0 1 2 \\
       --steps 30000 --eval-every 2500 --eval-episodes 10 --out docs/data/anchors            # SB3, the same
-  python benchmarks/dense_check.py runs/inverted_pendulum_ddpg/metrics.jsonl docs/data/anchors/pendulum_ddpg_seed*.json \\
-      --out docs/dense_pendulum.png
+  python benchmarks/dense_check.py runs/inverted_pendulum_ddpg/metrics.jsonl \\
+      docs/data/anchors/pendulum_ddpg_seed*.json --out docs/dense_pendulum.png
 
 Both evaluate greedy episodes (up to 1,000 steps, +1 per step while the pole stands) from the env's own
 starts. Prints, per agent, the greedy return at each common evaluation step (mean over seeds and each

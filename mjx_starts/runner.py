@@ -193,6 +193,40 @@ def _restore(ckpt_dir: str, state, main: bool):
   return jax.tree.map(jax.device_put, restored, shardings), start
 
 
+def _start(cfg, folder: str, ckpt_dir: str, metrics_path: str, resume: bool, main: bool):
+  """(algo, chunk, labels, state, start chunk): the run folder's config.yaml written (by process 0), the
+  sweep built and initialised, and with `resume` the newest checkpoint restored (metrics past it cut);
+  without, an old metrics.jsonl removed."""
+  if main:
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, "config.yaml"), "w") as f:
+      yaml.safe_dump(config_lib.to_dict(cfg), f, sort_keys=False)
+  algo, init, chunk, labels = build(cfg)
+  state = init()
+  start = 0
+  if resume and checkpoint.steps(ckpt_dir):
+    state, start = _restore(ckpt_dir, state, main)
+    if main:
+      _truncate_metrics(metrics_path, start)
+  elif main and os.path.exists(metrics_path):
+    os.remove(metrics_path)
+  return algo, chunk, labels, state, start
+
+
+def _log(metrics_path: Optional[str], writer, labels: list, chunk: int, m: dict, step: int) -> None:
+  """One chunk's metrics [num_runs]: a row per run of the sweep in `metrics_path` (None: not this process),
+  and their means to TensorBoard (`writer`, or None)."""
+  if metrics_path is not None:
+    with open(metrics_path, "a") as f:
+      for i, label in enumerate(labels):
+        row = {"chunk": chunk, **label, **{k: float(v[i]) for k, v in m.items()}}
+        f.write(json.dumps(row) + "\n")
+  if writer is not None:
+    for k, v in m.items():
+      writer.add_scalar(k, float(np.mean(v)), step)
+    writer.flush()
+
+
 def run(
   cfg, out_dir: str = "runs", resume: bool = False, max_chunks: Optional[int] = None, progress: bool = True
 ) -> tuple[str, float]:
@@ -210,20 +244,7 @@ def run(
   folder = os.path.join(out_dir, cfg.name)
   ckpt_dir = os.path.join(folder, "checkpoints")
   metrics_path = os.path.join(folder, "metrics.jsonl")
-  if main:
-    os.makedirs(folder, exist_ok=True)
-    with open(os.path.join(folder, "config.yaml"), "w") as f:
-      yaml.safe_dump(config_lib.to_dict(cfg), f, sort_keys=False)
-
-  algo, init, chunk, labels = build(cfg)
-  state = init()
-  start = 0
-  if resume and checkpoint.steps(ckpt_dir):
-    state, start = _restore(ckpt_dir, state, main)
-    if main:
-      _truncate_metrics(metrics_path, start)
-  elif main and os.path.exists(metrics_path):
-    os.remove(metrics_path)
+  algo, chunk, labels, state, start = _start(cfg, folder, ckpt_dir, metrics_path, resume, main)
 
   end = algo.num_chunks if max_chunks is None else min(algo.num_chunks, start + max_chunks)
   writer = _tensorboard(folder) if main else None
@@ -242,15 +263,7 @@ def run(
       first_chunk_s = first_chunk_s if first_chunk_s is not None else time.time() - t_chunk
       step = int(np.max(m["steps"]))
       _check_finite(m, step)
-      if main:
-        with open(metrics_path, "a") as f:
-          for i, label in enumerate(labels):
-            row = {"chunk": c + 1, **label, **{k: float(v[i]) for k, v in m.items()}}
-            f.write(json.dumps(row) + "\n")
-      if writer is not None:
-        for k, v in m.items():
-          writer.add_scalar(k, float(np.mean(v)), step)
-        writer.flush()
+      _log(metrics_path if main else None, writer, labels, c + 1, m, step)
       if cfg.checkpoint_every and ((c + 1) % cfg.checkpoint_every == 0 or c + 1 == end):
         whole = _gather(state)
         if main:

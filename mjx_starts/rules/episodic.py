@@ -17,6 +17,9 @@ from mjx_starts.rules.base import Rule
 
 
 class EpisodicStarts(Rule):
+  """Starts from whole trajectories kept by their returns (`buffers.episodic`); fed by `record`, not by
+  the agent."""
+
   has_buffer = True
 
   @classmethod

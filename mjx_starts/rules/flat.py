@@ -20,6 +20,9 @@ from mjx_starts.rules.base import Rule
 
 
 class FlatStarts(Rule):
+  """Starts from a FIFO of visited states (`flat_buffer`), uniform or by priority; episodes from them run
+  `horizon` steps (null: T). Fed by the agent (`feed`) or, under Brax, at every step (`feed_step`)."""
+
   has_buffer = True
 
   @classmethod

@@ -100,6 +100,19 @@ TASKS = {
     25,
     restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
   ),
+  # The dial's PointMass settings (docs/dial.md) at the dial's PPO budget and evaluation interval (403,200
+  # steps, every 9,600); the buffer is the dial's flat one, uniform (Brax's PPO keeps no TD errors).
+  **{
+    f"ppo_{setting}": (
+      "ppo",
+      setting,
+      DEMO_PPO,
+      403_200,
+      43,
+      restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
+    )
+    for setting in ("point_mass_far_d40", "point_mass_far_d50")
+  },
   "ppo_thrower": (
     "ppo",
     "thrower",

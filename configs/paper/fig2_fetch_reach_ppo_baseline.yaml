@@ -17,6 +17,9 @@ total_steps: 300000
 num_seeds: 10
 checkpoint_every: 15             # evaluations between checkpoints (every 60k steps)
 eval: {every: 4000, episodes: 20}
+# The paper's PPO head, pinned: Baselines' clipped Gaussian with a free state-independent log-std
+# (the config default; the demo's tanh-normal head explores better: docs/baseline.md).
 ppo: {num_envs: 20, unroll_length: 100, num_minibatches: 40, update_epochs: 10, learning_rate: 0.0001,
-      entropy_coef: 0.0, deterministic_eval: false, value_clip: false}
+      entropy_coef: 0.0, deterministic_eval: false, value_clip: false,
+      distribution: gaussian}
 starts: {buffer: none}

@@ -14,6 +14,9 @@ total_steps: 400000
 num_seeds: 10
 checkpoint_every: 10             # evaluations between checkpoints
 eval: {every: 4000, episodes: 20}
+# The paper's PPO head, pinned: Baselines' clipped Gaussian with a free state-independent log-std
+# (the config default; the demo's tanh-normal head explores better: docs/baseline.md).
 ppo: {num_envs: 20, unroll_length: 100, num_minibatches: 40, update_epochs: 10, learning_rate: 0.0001,
-      entropy_coef: 0.0, deterministic_eval: true, value_clip: false}
+      entropy_coef: 0.0, deterministic_eval: true, value_clip: false,
+      distribution: gaussian}
 starts: {buffer: none}

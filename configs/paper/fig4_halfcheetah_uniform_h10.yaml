@@ -9,5 +9,8 @@ agent: ppo
 total_steps: 1000000
 num_seeds: 5
 eval: {every: 19200, episodes: 8}
-ppo: {num_envs: 20, unroll_length: 96, num_minibatches: 30, update_epochs: 10, learning_rate: 0.0001}
+# The paper's PPO head, pinned: Baselines' clipped Gaussian with a free state-independent log-std
+# (the config default; the demo's tanh-normal head explores better: docs/baseline.md).
+ppo: {num_envs: 20, unroll_length: 96, num_minibatches: 30, update_epochs: 10, learning_rate: 0.0001,
+      distribution: gaussian}
 starts: {buffer: flat, ratio: 0.1, horizon: 10, capacity: 20000, prioritized: false}

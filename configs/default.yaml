@@ -13,5 +13,5 @@ num_seeds: 5
 ratios: [0.0, 0.4]
 eval: {every: 19200, episodes: 16}
 ppo: {num_envs: 30, unroll_length: 64, num_minibatches: 30, update_epochs: 10, learning_rate: 0.001,
-      entropy_coef: 0.02}
+      entropy_coef: 0.05, distribution: tanh_normal}
 starts: {buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}

@@ -38,7 +38,8 @@ import envs  # noqa: E402
 from mjx_starts import brax_starts, restarts, summary  # noqa: E402
 
 # The demo's PPO (configs/default.yaml) in Brax's terms: 30 envs x 64 steps per update (1,920), 30
-# minibatches of one 64-step trajectory, 10 epochs, lr 1e-3, entropy 0.02, 2x64 tanh nets.
+# minibatches of one 64-step trajectory, 10 epochs, lr 1e-3, 2x64 tanh nets, Brax's tanh-normal head;
+# entropy 0.02, the demo's until 2026-12-22 (the demo now has 0.05, tuned for our PPO: docs/baseline.md).
 DEMO_PPO = dict(
   episode_length=50,
   num_envs=30,

@@ -21,7 +21,14 @@ field = schema.field
 
 @dataclasses.dataclass(frozen=True)
 class PPO:
-  """PPO hyperparameters (paper 5; OpenAI Baselines defaults where the paper is silent)."""
+  """PPO hyperparameters (paper 5; OpenAI Baselines defaults where the paper is silent).
+
+  The defaults stay the paper's PPO, whose head is Baselines' clipped Gaussian with a free
+  state-independent log-std (``distribution: gaussian``; the paper's configs pin it). The shipped
+  user config (`configs/default.yaml`: the demo and the dial's PointMass) sets ``distribution:
+  tanh_normal`` and ``entropy_coef: 0.05`` instead, which explores a sparse goal as well as Brax's PPO
+  does where the Gaussian head fails (docs/baseline.md).
+  """
 
   num_envs: int = field(16, low=1)
   unroll_length: int = field(128, low=1, doc="steps per env per update")

@@ -4,6 +4,7 @@ import dataclasses
 import glob
 
 import pytest
+import yaml
 
 import envs
 from mjx_starts import buffers, config, restarts
@@ -104,3 +105,14 @@ def test_every_shipped_config_realises_its_ratios_exactly():
     n = getattr(cfg, cfg.agent).num_envs
     for r in cfg.ratios if cfg.ratios is not None else (cfg.starts.ratio,):
       assert r * n == round(r * n), (path, r, n)
+
+
+def test_paper_configs_pin_the_papers_head_and_the_demo_has_the_tanh_one():
+  """The paper's PPO configs name Baselines' Gaussian head themselves (not through the default), and the
+  shipped user config has the tanh-normal head measured in docs/baseline.md."""
+  paths = sorted(glob.glob("configs/paper/*.yaml"))
+  ppo_paths = [p for p in paths if yaml.safe_load(open(p)).get("agent") == "ppo"]
+  assert len(ppo_paths) > 15
+  for path in ppo_paths:
+    assert yaml.safe_load(open(path))["ppo"].get("distribution") in ("gaussian", "gaussian_raw"), path
+  assert config.load("configs/default.yaml").ppo.distribution == "tanh_normal"

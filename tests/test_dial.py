@@ -191,8 +191,10 @@ def test_budget_and_arm_configs(dial):
     3000,
   )
   assert cfg.starts.buffer == "flat" and cfg.starts.prioritized and cfg.ratios == (0.4,)
+  assert (cfg.ppo.distribution, cfg.ppo.entropy_coef) == ("tanh_normal", 0.05)  # the demo's head
   cfg = dial.arm_config("fetch_reach_r007", dial.ARM["ppo_baseline"], 40_000, 6, 3000, 10)
   assert cfg.starts.buffer == "none" and cfg.ratios is None and cfg.ppo.deterministic_eval
+  assert cfg.ppo.distribution == "gaussian"  # Figure 2's config: the paper's head
   cfg = dial.arm_config("fetch_reach_r007", dial.ARM["ddpg_episodic_60"], 40_000, 6, 3000, 10)
   assert cfg.agent == "ddpg" and cfg.starts.buffer == "episodic" and cfg.ratios == (0.6,) and cfg.ddpg.twin_critics
 

@@ -4,7 +4,11 @@
 # success = at the goal at the last step, evaluated from the original start only. One vmapped program runs
 # 5 seeds x 2 arms: ratio 0 (the baseline) and 40 % of the 30 env slots (12) restarting from a flat
 # TD-prioritized start buffer of visited states (horizon 25). PPO: 10 epochs of 30 minibatches of 64 per
-# rollout of 1,920 steps, lr 1e-3, entropy 0.02. Measured on 5 fresh runs: benchmarks/README.md, "Default demo".
+# rollout of 1,920 steps, lr 1e-3, entropy 0.05, and Brax's policy head (a tanh-squashed normal, scale
+# softplus(net) + 0.001), not the paper's clipped Gaussian with a free log-std (config.PPO's default, which
+# the paper's configs keep): the best of four heads on tuning seeds, it explores the sparse goal about as
+# well as Brax's own PPO (docs/baseline.md, with the fresh-seed table: buffer 4/6, our baseline 1/6,
+# Brax's PPO baseline 2/6). Seeds 0-4 on the 2-core AMD EPYC: buffer 5/5 at 100 %, baseline 3/5.
 name: default
 env: point_mass_far
 agent: ppo

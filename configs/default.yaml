@@ -6,9 +6,10 @@
 # TD-prioritized start buffer of visited states (horizon 25). PPO: 10 epochs of 30 minibatches of 64 per
 # rollout of 1,920 steps, lr 1e-3, entropy 0.05, and Brax's policy head (a tanh-squashed normal, scale
 # softplus(net) + 0.001), not the paper's clipped Gaussian with a free log-std (config.PPO's default, which
-# the paper's configs keep): the best of four heads on tuning seeds, it explores the sparse goal about as
-# well as Brax's own PPO (docs/baseline.md, with the fresh-seed table: buffer 4/6, our baseline 1/6,
-# Brax's PPO baseline 2/6). Seeds 0-4 on the 2-core AMD EPYC: buffer 5/5 at 100 %, baseline 3/5.
+# the paper's configs keep): the best of five candidates on tuning seeds. Without a buffer it now reaches
+# the goal on about as many seeds as Brax's own PPO (fresh seeds: 4/12 against Brax's 5/12), the Gaussian
+# head on none; with the buffer 4/6 against our baseline's 1/6 (docs/baseline.md). Seeds 0-4 on the 2-core
+# AMD EPYC: buffer 5/5 at 100 %, baseline 3/5.
 name: default
 env: point_mass_far
 agent: ppo

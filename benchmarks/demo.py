@@ -8,7 +8,7 @@ at a time and timed end to end (the "command" column: process start, imports, co
 the table and curves.png); "training" is train.py's own `done in` figure (compiled chunks, compile
 included). Per run and arm it prints, from the run's metrics.jsonl (`mjx_starts.summary`): final
 success (mean over the run's seeds), seeds at >= 90 % at the end, and per seed the steps to the first
-successful evaluation. `--random N` first measures how often N episodes of PPO's initial policy (a
+successful evaluation. `--random N` first measures how often N episodes of the Gaussian head's initial policy (a
 clipped unit normal) and of uniform actions are ever at the goal and end there, from the env's starts.
 """
 
@@ -33,7 +33,7 @@ def random_reach(env_name: str, n: int, seed: int = 0) -> dict:
 
   env = envs.make(env_name)
   policies = {
-    "clipped normal (PPO's initial policy)": lambda k: jnp.clip(jax.random.normal(k, (n, env.action_size)), -1, 1),
+    "clipped normal (Gaussian head's start)": lambda k: jnp.clip(jax.random.normal(k, (n, env.action_size)), -1, 1),
     "uniform": lambda k: jax.random.uniform(k, (n, env.action_size), minval=-1, maxval=1),
   }
   out = {}

@@ -347,7 +347,8 @@ OTHER_TASKS = (
   # `thrower_hard`: 0.037 %; baseline 0/8 kept seeds at 100 % by 1M steps, episodic 40 % 5/7.
   ("thrower_hard, PPO episodic 40 % (Fig. 3 CPU)", 0.00037, None, 5 / 7 - 0 / 8, "v"),
   # The `make train` demo, `point_mass_far`: 0 of 20,000 random episodes touch (drawn at 1/20,000, an
-  # upper bound); baseline 0/50 seeds at 100 %, flat TD 40 % 30/50 (benchmarks/demo.py, 10 x 5 seeds).
+  # upper bound); baseline 0/50 seeds at 100 %, flat TD 40 % 30/50 (benchmarks/demo.py, 10 x 5 seeds), with
+  # the Gaussian head the demo had until 2026-12-22 (with today's tanh head: 1/6 and 4/6, docs/baseline.md).
   ("point_mass_far (demo), PPO flat TD 40 %, rate < 0.005 %", 1 / 20000, None, 30 / 50 - 0 / 50, "*"),
 )
 

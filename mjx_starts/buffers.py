@@ -410,82 +410,86 @@ def _check_trajectories(state: EpisodicState, trajs: dict) -> int:
   return batch
 
 
-def _stored_row(state: EpisodicState, entry: dict) -> tuple[dict, jax.Array]:
-  """The row one finished trajectory would be stored as, augmented with its parent's prefix.
+def _rows(state: EpisodicState, entries: dict) -> dict:
+  """What each entry [K] would be stored as, read from ``state`` as it is before the call.
 
-  Args:
-    state: the buffer.
-    entry: one entry of ``trajs`` (no batch axis): states leaves [T, ...], rewards [T], and int32
-      or bool scalars length, valid, class_id, traj_id, t0, version.
+  A sub's row reads its parent's rewards over [0, t0). Reading them before the call is exact for every
+  entry that can be stored: one whose parent slot was written or cleared earlier in the call has a new
+  version there and is rejected (``_storable``), so a storable entry's parent holds what it held before.
 
-  Returns:
-    (row, storable). row: states (leaves [T, ...]; positions [0, t0) the parent's, then the
-    entry's own), rewards [T] float32 (0 past the length), prefix [T] float32, length int32
-    (t0 + own length, clipped to T) and ret float32 (sum of rewards). storable: bool, the entry is
-    valid and non-empty and, for a sub trajectory, its parent slot is occupied at the version it
-    was sampled at with t0 inside its length.
+  Returns a dict: parent (class, slot) [K] int32 each, clipped into range; is_sub, parent_in_range [K]
+  bool; t0 [K] int32 (0 for a main, the unclipped start otherwise: ``_storable`` checks it); start [K]
+  int32 (t0 clipped to [0, T-1]); rewards [K, T] float32 (0 past the length), prefix [K, T] float32,
+  length [K] int32 (start + own length, clipped to T) and ret [K] float32 (sum of rewards).
   """
   num_main, slots = state.length.shape
   max_len = state.rewards.shape[-1]
-  is_sub = entry["class_id"] >= 0
-  parent = (jnp.clip(entry["class_id"], 0, num_main - 1), jnp.clip(entry["traj_id"], 0, slots - 1))
-  t0 = jnp.where(is_sub, entry["t0"], 0)
-  parent_ok = (
-    (entry["class_id"] < num_main)
-    & (entry["traj_id"] >= 0)
-    & (entry["traj_id"] < slots)
-    & state.occupied[parent]
-    & (state.version[parent] == entry["version"])
-    & (t0 >= 0)
-    & (t0 < state.length[parent])
-  )
-  t0 = jnp.clip(t0, 0, max_len - 1)
-  length = t0 + jnp.clip(entry["length"], 0, max_len - t0)
-  storable = entry["valid"] & (length >= 1) & (~is_sub | parent_ok)
-
+  class_id, traj_id = entries["class_id"], entries["traj_id"]
+  is_sub = class_id >= 0
+  parent = (jnp.clip(class_id, 0, num_main - 1), jnp.clip(traj_id, 0, slots - 1))
+  t0 = jnp.where(is_sub, entries["t0"], 0)
+  start = jnp.clip(t0, 0, max_len - 1)
+  length = start + jnp.clip(entries["length"], 0, max_len - start)
   position = jnp.arange(max_len)
-  from_parent = position < t0
-  own_position = jnp.clip(position - t0, 0, max_len - 1)
-
-  def splice(stored, own):
-    select = from_parent.reshape((max_len,) + (1,) * (own.ndim - 1))
-    return jnp.where(select, stored[parent], own[own_position].astype(stored.dtype))
-
-  rewards = jnp.where(from_parent, state.rewards[parent], entry["rewards"][own_position])
-  rewards = jnp.where(position < length, rewards, 0.0).astype(jnp.float32)
-  row = {
-    "states": jax.tree.map(splice, state.states, entry["states"]),
+  own_position = jnp.clip(position - start[:, None], 0, max_len - 1)
+  own = jnp.take_along_axis(entries["rewards"], own_position, axis=1)
+  rewards = jnp.where(position < start[:, None], state.rewards[parent], own)
+  rewards = jnp.where(position < length[:, None], rewards, 0.0).astype(jnp.float32)
+  return {
+    "parent": parent,
+    "is_sub": is_sub,
+    "parent_in_range": (class_id < num_main) & (traj_id >= 0) & (traj_id < slots) & (t0 >= 0),
+    "t0": t0,
+    "start": start,
     "rewards": rewards,
-    "prefix": jnp.cumsum(rewards) - rewards,
+    "prefix": jnp.cumsum(rewards, axis=1) - rewards,
     "length": length,
-    "ret": jnp.sum(rewards),
+    "ret": jnp.sum(rewards, axis=1),
   }
-  return row, storable
+
+
+class _Slots(NamedTuple):
+  """The per-slot bookkeeping of an episodic buffer [M, 1+S]: what admission reads and writes."""
+
+  occupied: jax.Array
+  version: jax.Array
+  length: jax.Array
+  ret: jax.Array
+
+
+def _storable(slots: _Slots, row: dict, valid: jax.Array, version: jax.Array) -> jax.Array:
+  """Whether one entry may be stored now: it is valid and non-empty and, for a sub, its parent slot is
+  occupied at the version it was sampled at, with its start inside the parent's length."""
+  parent = (row["parent"][0], row["parent"][1])
+  parent_ok = (
+    row["parent_in_range"]
+    & slots.occupied[parent]
+    & (slots.version[parent] == version)
+    & (row["t0"] < slots.length[parent])
+  )
+  return valid & (row["length"] >= 1) & (~row["is_sub"] | parent_ok)
 
 
 def _destination(
-  state: EpisodicState, entry_class: jax.Array, new_return: jax.Array, admission: str
+  slots: _Slots, is_sub: jax.Array, parent_class: jax.Array, new_return: jax.Array, admission: str
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
   """Where a trajectory of ``new_return`` goes, and whether ``admission`` lets it in.
 
-  ``entry_class`` is the entry's class_id: -1 for a main, which goes to the first free class,
-  else to the class of the lowest best return; a sub goes to the first free sub slot of its
-  class, else to its lowest-return sub slot. Replacing needs ``_beats``. Returns (class_id, slot,
-  admitted): int32, int32 and bool scalars.
+  A main (``is_sub`` False) goes to the first free class, else to the class of the lowest best return;
+  a sub goes to the first free sub slot of ``parent_class``, else to its lowest-return sub slot.
+  Replacing needs ``_beats``. Returns (class_id, slot, admitted): int32, int32 and bool scalars.
   """
-  is_sub = entry_class >= 0
-  parent_class = jnp.clip(entry_class, 0, state.length.shape[0] - 1)
-  best = _class_best(state)
-  free_classes = ~state.occupied[:, 0]
+  best = jnp.max(jnp.where(slots.occupied, slots.ret, -jnp.inf), axis=1)  # a class's Eq. 1 priority
+  free_classes = ~slots.occupied[:, 0]
   lowest_class = jnp.argmin(jnp.where(free_classes, jnp.inf, best))
   main_class = jnp.where(jnp.any(free_classes), jnp.argmax(free_classes), lowest_class)
   main_admitted = jnp.any(free_classes) | _beats(admission, new_return, best[lowest_class])
-  if state.length.shape[1] > 1:
-    sub_returns = state.ret[parent_class, 1:]
-    free_subs = ~state.occupied[parent_class, 1:]
+  if slots.length.shape[1] > 1:
+    sub_returns = slots.ret[parent_class, 1:]
+    free_subs = ~slots.occupied[parent_class, 1:]
     lowest_sub = jnp.argmin(jnp.where(free_subs, jnp.inf, sub_returns))
     sub_slot = 1 + jnp.where(jnp.any(free_subs), jnp.argmax(free_subs), lowest_sub)
-    sub_admitted = jnp.any(free_subs) | _beats(admission, new_return, state.ret[parent_class, 1 + lowest_sub])
+    sub_admitted = jnp.any(free_subs) | _beats(admission, new_return, slots.ret[parent_class, 1 + lowest_sub])
   else:
     sub_slot, sub_admitted = jnp.int32(0), jnp.bool_(False)
   class_id = jnp.where(is_sub, parent_class, main_class)
@@ -493,35 +497,78 @@ def _destination(
   return class_id, slot, jnp.where(is_sub, sub_admitted, main_admitted)
 
 
-def _write(
-  state: EpisodicState, class_id: jax.Array, slot: jax.Array, admitted: jax.Array, new_class: jax.Array, row: dict
-) -> EpisodicState:
-  """Store ``row`` at (class_id, slot) where ``admitted``; a ``new_class`` (an admitted main) first
-  clears the class's sub slots. Every slot written or cleared gets a new version."""
+def _admit(slots: _Slots, rows: dict, entries: dict, count: jax.Array, admission: str) -> tuple[_Slots, jax.Array]:
+  """Admission of the first ``count`` entries [K], one by one: the new bookkeeping and each entry's
+  destination, a flat slot index ``class * (1+S) + slot`` [K] int32 (-1: not stored).
 
-  def put(stored, new):
-    return stored.at[class_id, slot].set(jnp.where(admitted, new, stored[class_id, slot]))
+  A ``lax.while_loop`` over the ``count`` entries only, with the bookkeeping as its carry: the rows
+  themselves are written afterwards, once (``_store``). Under ``vmap`` the loop runs as many rounds as
+  the largest count of the batch, and selects only this small carry."""
+  width = slots.length.shape[1]
+  new_class_mask = jnp.arange(width) > 0
 
-  cleared = (jnp.arange(state.length.shape[1]) > 0) & new_class
-  occupied = state.occupied.at[class_id].set(state.occupied[class_id] & ~cleared)
-  version = state.version.at[class_id].add(cleared.astype(jnp.int32))
-  return state.replace(
-    states=jax.tree.map(put, state.states, row["states"]),
-    rewards=put(state.rewards, row["rewards"]),
-    prefix=put(state.prefix, row["prefix"]),
-    length=put(state.length, row["length"]),
-    ret=put(state.ret, row["ret"]),
-    version=version.at[class_id, slot].add(admitted.astype(jnp.int32)),
-    occupied=occupied.at[class_id, slot].set(occupied[class_id, slot] | admitted),
+  def body(carry):
+    i, slots, dest = carry
+    row = jax.tree.map(lambda x: x[i], rows)
+    storable = _storable(slots, row, entries["valid"][i], entries["version"][i])
+    class_id, slot, admitted = _destination(slots, row["is_sub"], row["parent"][0], row["ret"], admission)
+    admitted = storable & admitted
+    cleared = new_class_mask & (admitted & ~row["is_sub"])  # a new main starts a new class: its subs go
+    occupied = slots.occupied.at[class_id].set(slots.occupied[class_id] & ~cleared)
+    version = slots.version.at[class_id].add(cleared.astype(jnp.int32))
+    at = (class_id, slot)
+    slots = _Slots(
+      occupied=occupied.at[at].set(occupied[at] | admitted),
+      version=version.at[at].add(admitted.astype(jnp.int32)),
+      length=slots.length.at[at].set(jnp.where(admitted, row["length"], slots.length[at])),
+      ret=slots.ret.at[at].set(jnp.where(admitted, row["ret"], slots.ret[at])),
+    )
+    dest = dest.at[i].set(jnp.where(admitted, class_id * width + slot, -1).astype(jnp.int32))
+    return i + 1, slots, dest
+
+  k = entries["valid"].shape[0]
+  _, slots, dest = jax.lax.while_loop(
+    lambda c: c[0] < count, body, (jnp.int32(0), slots, jnp.full((k,), -1, jnp.int32))
   )
+  return slots, dest
 
 
-def _add_one(state: EpisodicState, entry: dict, admission: str) -> tuple[EpisodicState, None]:
-  """Admit one finished trajectory (a ``lax.scan`` body over the batch)."""
-  row, storable = _stored_row(state, entry)
-  class_id, slot, admitted = _destination(state, entry["class_id"], row["ret"], admission)
-  admitted = storable & admitted
-  return _write(state, class_id, slot, admitted, admitted & (entry["class_id"] < 0), row), None
+def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, dest: jax.Array) -> dict:
+  """The rows of the admitted entries written into ``state``'s states, rewards and prefix, in one
+  scatter per leaf: an entry written over later in the same call (same destination) is skipped, so
+  each slot gets its last writer, as if written one by one. Returns the three new fields.
+
+  A row's states: positions [0, start) its parent's (as before the call, see ``_rows``), then the
+  entry's own from its first one (``states`` leaves [B, T, ...], the batch in its given order; entry i
+  of the call is batch entry ``order[i]``)."""
+  num_main, width = state.length.shape
+  max_len = state.rewards.shape[-1]
+  k = dest.shape[0]
+  later = jnp.arange(k)[None, :] > jnp.arange(k)[:, None]
+  overwritten = jnp.any(later & (dest[None, :] == dest[:, None]), axis=1)
+  # Entries not written go to distinct indices past the end, which the scatter drops.
+  target = jnp.where((dest >= 0) & ~overwritten, dest, num_main * width + jnp.arange(k, dtype=jnp.int32))
+  position = jnp.arange(max_len)
+  start = rows["start"][:, None]
+  own_position = jnp.clip(position - start, 0, max_len - 1)  # [K, T]
+  from_parent = position < start
+
+  def scatter(stored, new):
+    flat = stored.reshape((num_main * width,) + stored.shape[2:])
+    flat = flat.at[target].set(new.astype(stored.dtype), mode="drop", unique_indices=True)
+    return flat.reshape(stored.shape)
+
+  def splice(stored, own):
+    parent = stored[rows["parent"]]  # [K, T, ...]
+    own = own[order[:, None], own_position]
+    select = from_parent.reshape(from_parent.shape + (1,) * (own.ndim - 2))
+    return scatter(stored, jnp.where(select, parent, own.astype(stored.dtype)))
+
+  return {
+    "states": jax.tree.map(splice, state.states, states),
+    "rewards": scatter(state.rewards, rows["rewards"]),
+    "prefix": scatter(state.prefix, rows["prefix"]),
+  }
 
 
 def episodic_add_trajectories(
@@ -542,6 +589,11 @@ def episodic_add_trajectories(
   priority), so a class whose subs improved on its main is kept. Writing a main clears its class's
   subs (a new class). The lowest index wins ties in "first free" and "lowest".
 
+  Cost: the admission decisions run one valid entry at a time over the slots' bookkeeping only (a
+  loop of as many rounds as there are valid entries, none when no trajectory ended); the admitted
+  rows are then copied in once, each slot from its last writer. The result is that of writing the
+  entries one by one.
+
   Args:
     state: the buffer.
     trajs: a dict batched on a leading axis B: states (leaves [B, T, ...], the finished episode's
@@ -555,7 +607,7 @@ def episodic_add_trajectories(
       order); None considers all B.
 
   Returns:
-    The new state. Deterministic: entries are processed in order by a ``lax.scan``.
+    The new state. Deterministic: entries are processed in batch order.
 
   Raises:
     ValueError: at trace time, when a field is missing or has a shape unlike the stored states'
@@ -565,12 +617,21 @@ def episodic_add_trajectories(
   considered = batch if max_adds is None else min(int(max_adds), batch)
   valid = jnp.asarray(trajs["valid"], bool)
   order = jnp.argsort(~valid, stable=True)[:considered]  # valid entries first, in batch order
-  entries = {f: jax.tree.map(lambda x: jnp.asarray(x)[order], trajs[f]) for f in TRAJECTORY_FIELDS}
+  count = jnp.minimum(jnp.sum(valid.astype(jnp.int32)), considered)
+  entries = {f: jnp.asarray(trajs[f])[order] for f in ("rewards", "valid") + _INT_FIELDS}
   for f in _INT_FIELDS:
     entries[f] = entries[f].astype(jnp.int32)
   entries["valid"] = entries["valid"].astype(bool)
-  state, _ = jax.lax.scan(functools.partial(_add_one, admission=admission), state, entries)
-  return state
+  rows = _rows(state, entries)
+  slots = _Slots(occupied=state.occupied, version=state.version, length=state.length, ret=state.ret)
+  slots, dest = _admit(slots, rows, entries, count, admission)
+  return state.replace(
+    **_store(state, rows, trajs["states"], order, dest),
+    length=slots.length,
+    ret=slots.ret,
+    version=slots.version,
+    occupied=slots.occupied,
+  )
 
 
 def episodic_probabilities(state: EpisodicState, eps: float = 1e-8) -> tuple[jax.Array, jax.Array]:

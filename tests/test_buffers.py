@@ -325,6 +325,129 @@ def test_max_adds_bound():
   np.testing.assert_array_equal(np.asarray(st.occupied[:, 0]), [True, True, False, False])
 
 
+def _reference_add(state, trajs, admission, max_adds):
+  """The episodic buffer's admission as first written: a `lax.scan` over every entry, each storing its
+  whole row at once. `episodic_add_trajectories` must equal it bit for bit."""
+  num_main, slots = state.length.shape
+  max_len = state.rewards.shape[-1]
+
+  def stored_row(state, entry):
+    is_sub = entry["class_id"] >= 0
+    parent = (jnp.clip(entry["class_id"], 0, num_main - 1), jnp.clip(entry["traj_id"], 0, slots - 1))
+    t0 = jnp.where(is_sub, entry["t0"], 0)
+    parent_ok = (
+      (entry["class_id"] < num_main)
+      & (entry["traj_id"] >= 0)
+      & (entry["traj_id"] < slots)
+      & state.occupied[parent]
+      & (state.version[parent] == entry["version"])
+      & (t0 >= 0)
+      & (t0 < state.length[parent])
+    )
+    t0 = jnp.clip(t0, 0, max_len - 1)
+    length = t0 + jnp.clip(entry["length"], 0, max_len - t0)
+    storable = entry["valid"] & (length >= 1) & (~is_sub | parent_ok)
+    position = jnp.arange(max_len)
+    from_parent, own_position = position < t0, jnp.clip(position - t0, 0, max_len - 1)
+
+    def splice(stored, own):
+      select = from_parent.reshape((max_len,) + (1,) * (own.ndim - 1))
+      return jnp.where(select, stored[parent], own[own_position].astype(stored.dtype))
+
+    rewards = jnp.where(from_parent, state.rewards[parent], entry["rewards"][own_position])
+    rewards = jnp.where(position < length, rewards, 0.0).astype(jnp.float32)
+    row = {
+      "states": jax.tree.map(splice, state.states, entry["states"]),
+      "rewards": rewards,
+      "prefix": jnp.cumsum(rewards) - rewards,
+      "length": length,
+      "ret": jnp.sum(rewards),
+    }
+    return row, storable
+
+  def add_one(state, entry):
+    row, storable = stored_row(state, entry)
+    slot_state = buffers._Slots(state.occupied, state.version, state.length, state.ret)
+    is_sub = entry["class_id"] >= 0
+    parent_class = jnp.clip(entry["class_id"], 0, num_main - 1)
+    class_id, slot, admitted = buffers._destination(slot_state, is_sub, parent_class, row["ret"], admission)
+    admitted = storable & admitted
+    new_class = admitted & (entry["class_id"] < 0)
+
+    def put(stored, new):
+      return stored.at[class_id, slot].set(jnp.where(admitted, new, stored[class_id, slot]))
+
+    cleared = (jnp.arange(slots) > 0) & new_class
+    occupied = state.occupied.at[class_id].set(state.occupied[class_id] & ~cleared)
+    version = state.version.at[class_id].add(cleared.astype(jnp.int32))
+    state = state.replace(
+      states=jax.tree.map(put, state.states, row["states"]),
+      rewards=put(state.rewards, row["rewards"]),
+      prefix=put(state.prefix, row["prefix"]),
+      length=put(state.length, row["length"]),
+      ret=put(state.ret, row["ret"]),
+      version=version.at[class_id, slot].add(admitted.astype(jnp.int32)),
+      occupied=occupied.at[class_id, slot].set(occupied[class_id, slot] | admitted),
+    )
+    return state, None
+
+  batch = trajs["valid"].shape[0]
+  considered = batch if max_adds is None else min(max_adds, batch)
+  order = jnp.argsort(~trajs["valid"], stable=True)[:considered]
+  entries = {f: jax.tree.map(lambda x: x[order], trajs[f]) for f in trajs}
+  return jax.lax.scan(add_one, state, entries)[0]
+
+
+@functools.lru_cache(maxsize=None)
+def _both_adds(admission, max_adds):
+  epi = buffers.episodic(3, 2, T, admission=admission, max_adds=max_adds)
+  ref = jax.jit(functools.partial(_reference_add, admission=admission, max_adds=max_adds))
+  return epi, jax.jit(epi.add_trajectories), ref, jax.jit(epi.sample, static_argnums=2)
+
+
+@FEW
+@given(
+  seed=hst.integers(0, 2**31 - 1),
+  admission=hst.sampled_from(buffers.ADMISSIONS),
+  max_adds=hst.sampled_from([None, 3]),
+)
+def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds):
+  """Property: admitting a batch (decisions over the bookkeeping, then one copy of the rows) equals writing
+  its entries one by one, bit for bit, over rounds of mains and branches from the last round's samples
+  (fresh, stale, out of range), with general float rewards and many entries per slot."""
+  epi, add, ref, sample = _both_adds(admission, max_adds)
+  rng = np.random.RandomState(seed)
+  st = epi.init({"x": jnp.zeros(2, jnp.float32), "n": jnp.zeros((), jnp.int32)})
+  info = t = None
+  for round_ in range(5):
+    b = 8
+    batch = {
+      "states": {
+        "x": jnp.asarray(rng.normal(size=(b, T, 2)).astype(np.float32)),
+        "n": jnp.asarray(rng.randint(0, 100, size=(b, T)), jnp.int32),
+      },
+      "rewards": jnp.asarray(rng.normal(size=(b, T)).astype(np.float32)),
+      "length": jnp.asarray(rng.randint(0, T + 2, size=b), jnp.int32),
+      "valid": jnp.asarray(rng.rand(b) < 0.7),
+      "class_id": jnp.full(b, -1, jnp.int32),
+      "traj_id": jnp.zeros(b, jnp.int32),
+      "t0": jnp.zeros(b, jnp.int32),
+      "version": jnp.zeros(b, jnp.int32),
+    }
+    if info is not None:
+      sub = jnp.asarray(rng.rand(b) < 0.6)
+      stale = jnp.asarray(rng.randint(0, 4, size=b) == 0).astype(jnp.int32)
+      batch["class_id"] = jnp.where(sub, info["class_id"], -1)
+      batch["traj_id"] = jnp.where(sub, info["traj_id"], 0)
+      batch["t0"] = jnp.where(sub, t + jnp.asarray(rng.randint(-1, 2, size=b), jnp.int32), 0)
+      batch["version"] = jnp.where(sub, info["version"] - stale, 0)
+    got, want = add(st, batch), ref(st, batch)
+    for (path, a), b_ in zip(jax.tree_util.tree_leaves_with_path(got), jax.tree.leaves(want)):
+      np.testing.assert_array_equal(np.asarray(a), np.asarray(b_), err_msg=f"round {round_}: {jax.tree_util.keystr(path)}")
+    st = got
+    _, t, info = sample(st, jax.random.key(seed % 1000 + round_), 8)
+
+
 def test_eq1_probabilities_negative_returns_and_eps_floor():
   eps = 1e-8
   epi, st, add = make_epi(num_main=3, num_sub=2, eps=eps)

@@ -25,6 +25,7 @@ from mjx_starts import runtime
 runtime.configure()
 
 import argparse
+import functools
 import os
 import platform
 
@@ -34,6 +35,8 @@ import jax.numpy as jnp
 import envs
 from mjx_starts import ppo, reproduce, restarts, rollout, timing
 from mjx_starts.pools import Origin
+
+print = functools.partial(print, flush=True)
 
 
 def _cpu_name() -> str:

@@ -533,42 +533,65 @@ def _admit(slots: _Slots, rows: dict, entries: dict, count: jax.Array, admission
   return slots, dest
 
 
+ROWS_PER_PASS = 8
+"""Rows the episodic buffer copies in per pass of `episodic_add_trajectories`: one pass always, more only
+in a call that stores more (then a loop of passes). A row is T snapshots, so a pass over every entry of a
+batch (80 envs) would copy T x 80 snapshots per env step whether or not any episode ended."""
+
+
 def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, dest: jax.Array) -> dict:
-  """The rows of the admitted entries written into ``state``'s states, rewards and prefix, in one
-  scatter per leaf: an entry written over later in the same call (same destination) is skipped, so
-  each slot gets its last writer, as if written one by one. Returns the three new fields.
+  """The rows of the admitted entries written into ``state``'s states, rewards and prefix. An entry
+  written over later in the same call (same destination) is skipped, so each slot gets its last writer,
+  as if written one by one. Returns the three new fields.
 
   A row's states: positions [0, start) its parent's (as before the call, see ``_rows``), then the
   entry's own from its first one (``states`` leaves [B, T, ...], the batch in its given order; entry i
-  of the call is batch entry ``order[i]``)."""
+  of the call is batch entry ``order[i]``). States are copied ``ROWS_PER_PASS`` rows per pass, in entry
+  order: a pass reads no slot an earlier pass wrote, since a storable entry's parent was not written
+  before it in the call (``_rows``). Rewards and prefixes (T floats a row) go in one scatter.
+  """
   num_main, width = state.length.shape
   max_len = state.rewards.shape[-1]
   k = dest.shape[0]
   later = jnp.arange(k)[None, :] > jnp.arange(k)[:, None]
-  overwritten = jnp.any(later & (dest[None, :] == dest[:, None]), axis=1)
-  # Entries not written go to distinct indices past the end, which the scatter drops.
-  target = jnp.where((dest >= 0) & ~overwritten, dest, num_main * width + jnp.arange(k, dtype=jnp.int32))
-  position = jnp.arange(max_len)
-  start = rows["start"][:, None]
-  own_position = jnp.clip(position - start, 0, max_len - 1)  # [K, T]
-  from_parent = position < start
+  written = (dest >= 0) & ~jnp.any(later & (dest[None, :] == dest[:, None]), axis=1)
+  past_end = num_main * width  # indices from here on are dropped by the scatters
 
-  def scatter(stored, new):
+  def scatter(stored, target, new):
     flat = stored.reshape((num_main * width,) + stored.shape[2:])
     flat = flat.at[target].set(new.astype(stored.dtype), mode="drop", unique_indices=True)
     return flat.reshape(stored.shape)
 
-  def splice(stored, own):
-    parent = stored[rows["parent"]]  # [K, T, ...]
-    own = own[order[:, None], own_position]
-    select = from_parent.reshape(from_parent.shape + (1,) * (own.ndim - 2))
-    return scatter(stored, jnp.where(select, parent, own.astype(stored.dtype)))
+  target = jnp.where(written, dest, past_end + jnp.arange(k, dtype=jnp.int32))
+  out = {"rewards": scatter(state.rewards, target, rows["rewards"]), "prefix": scatter(state.prefix, target, rows["prefix"])}
 
-  return {
-    "states": jax.tree.map(splice, state.states, states),
-    "rewards": scatter(state.rewards, rows["rewards"]),
-    "prefix": scatter(state.prefix, rows["prefix"]),
-  }
+  w = min(ROWS_PER_PASS, k)
+  num_written = jnp.sum(written.astype(jnp.int32))
+  writers = jnp.argsort(~written, stable=True)  # [K] the written entries first, in entry order
+  writers = jnp.concatenate([writers, jnp.zeros((-k) % w, writers.dtype)])
+  position = jnp.arange(max_len)
+
+  def one_pass(stored_states, j):
+    rank = j * w + jnp.arange(w, dtype=jnp.int32)
+    e = jax.lax.dynamic_slice(writers, (j * w,), (w,))
+    tgt = jnp.where(rank < num_written, dest[e], past_end + jnp.arange(w, dtype=jnp.int32))
+    start = rows["start"][e][:, None]
+    from_parent = position < start  # [w, T]
+    own_position = jnp.clip(position - start, 0, max_len - 1)
+    parent = (rows["parent"][0][e], rows["parent"][1][e])
+
+    def splice(stored, own):
+      own = own[order[e][:, None], own_position].astype(stored.dtype)  # [w, T, ...]
+      select = from_parent.reshape(from_parent.shape + (1,) * (own.ndim - 2))
+      return scatter(stored, tgt, jnp.where(select, stored[parent], own))
+
+    return jax.tree.map(splice, stored_states, states)
+
+  first = one_pass(state.states, 0)
+  _, out["states"] = jax.lax.while_loop(
+    lambda c: c[0] * w < num_written, lambda c: (c[0] + 1, one_pass(c[1], c[0])), (jnp.int32(1), first)
+  )
+  return out
 
 
 def episodic_add_trajectories(
@@ -591,8 +614,8 @@ def episodic_add_trajectories(
 
   Cost: the admission decisions run one valid entry at a time over the slots' bookkeeping only (a
   loop of as many rounds as there are valid entries, none when no trajectory ended); the admitted
-  rows are then copied in once, each slot from its last writer. The result is that of writing the
-  entries one by one.
+  rows are then copied in, each slot from its last writer, ``ROWS_PER_PASS`` rows per pass (one pass
+  unless more are admitted). The result is that of writing the entries one by one.
 
   Args:
     state: the buffer.

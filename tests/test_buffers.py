@@ -399,23 +399,32 @@ def _reference_add(state, trajs, admission, max_adds):
 
 
 @functools.lru_cache(maxsize=None)
-def _both_adds(admission, max_adds):
+def _both_adds(admission, max_adds, rows_per_pass):
   epi = buffers.episodic(3, 2, T, admission=admission, max_adds=max_adds)
   ref = jax.jit(functools.partial(_reference_add, admission=admission, max_adds=max_adds))
-  return epi, jax.jit(epi.add_trajectories), ref, jax.jit(epi.sample, static_argnums=2)
+
+  def add(state, trajs):  # traced with its own rows per pass (read at trace time)
+    saved, buffers.ROWS_PER_PASS = buffers.ROWS_PER_PASS, rows_per_pass
+    try:
+      return epi.add_trajectories(state, trajs)
+    finally:
+      buffers.ROWS_PER_PASS = saved
+
+  return epi, jax.jit(add), ref, jax.jit(epi.sample, static_argnums=2)
 
 
-@FEW
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(
   seed=hst.integers(0, 2**31 - 1),
   admission=hst.sampled_from(buffers.ADMISSIONS),
   max_adds=hst.sampled_from([None, 3]),
+  rows_per_pass=hst.sampled_from([1, 3, 8]),
 )
-def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds):
-  """Property: admitting a batch (decisions over the bookkeeping, then one copy of the rows) equals writing
-  its entries one by one, bit for bit, over rounds of mains and branches from the last round's samples
-  (fresh, stale, out of range), with general float rewards and many entries per slot."""
-  epi, add, ref, sample = _both_adds(admission, max_adds)
+def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds, rows_per_pass):
+  """Property: admitting a batch (decisions over the bookkeeping, then the rows copied in passes) equals
+  writing its entries one by one, bit for bit, over rounds of mains and branches from the last round's
+  samples (fresh, stale, out of range), with general float rewards and many entries per slot."""
+  epi, add, ref, sample = _both_adds(admission, max_adds, rows_per_pass)
   rng = np.random.RandomState(seed)
   st = epi.init({"x": jnp.zeros(2, jnp.float32), "n": jnp.zeros((), jnp.int32)})
   info = t = None

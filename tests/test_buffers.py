@@ -410,10 +410,10 @@ def _both_adds(admission, max_adds, rows_per_pass):
     finally:
       buffers.ROWS_PER_PASS = saved
 
-  return epi, jax.jit(add), ref, jax.jit(epi.sample, static_argnums=2)
+  return epi, jax.jit(add), ref, jax.jit(epi.sample, static_argnums=2), jax.jit(jax.vmap(add))
 
 
-@settings(max_examples=25, deadline=None, derandomize=True)
+@FEW
 @given(
   seed=hst.integers(0, 2**31 - 1),
   admission=hst.sampled_from(buffers.ADMISSIONS),
@@ -424,7 +424,7 @@ def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds, rows_p
   """Property: admitting a batch (decisions over the bookkeeping, then the rows copied in passes) equals
   writing its entries one by one, bit for bit, over rounds of mains and branches from the last round's
   samples (fresh, stale, out of range), with general float rewards and many entries per slot."""
-  epi, add, ref, sample = _both_adds(admission, max_adds, rows_per_pass)
+  epi, add, ref, sample, vadd = _both_adds(admission, max_adds, rows_per_pass)
   rng = np.random.RandomState(seed)
   st = epi.init({"x": jnp.zeros(2, jnp.float32), "n": jnp.zeros((), jnp.int32)})
   info = t = None
@@ -453,6 +453,12 @@ def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds, rows_p
     got, want = add(st, batch), ref(st, batch)
     for (path, a), b_ in zip(jax.tree_util.tree_leaves_with_path(got), jax.tree.leaves(want)):
       np.testing.assert_array_equal(np.asarray(a), np.asarray(b_), err_msg=f"round {round_}: {jax.tree_util.keystr(path)}")
+    # vmapped beside a batch that stores nothing: the loops run as long as the longer one needs
+    none = dict(batch, valid=jnp.zeros_like(batch["valid"]))
+    pair = vadd(jax.tree.map(lambda x: jnp.stack([x, x]), st), jax.tree.map(lambda *x: jnp.stack(x), batch, none))
+    for a, b_, c in zip(jax.tree.leaves(pair), jax.tree.leaves(got), jax.tree.leaves(st)):
+      np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b_))
+      np.testing.assert_array_equal(np.asarray(a[1]), np.asarray(c))
     st = got
     _, t, info = sample(st, jax.random.key(seed % 1000 + round_), 8)
 

@@ -2,6 +2,7 @@
 against the baseline arm's, as a ratio in one process, and the episodic overhead by component.
 
     python benchmarks/episodic_cost.py [--seeds 4] [--warmup 4] [--repeats 5]
+    python benchmarks/episodic_cost.py --isolated [--seeds 4] [--done-rate 0.08]
 
 Both arms are `configs/paper/fig3_thrower_ppo_{baseline,episodic}.yaml` (80 envs x 25 steps per
 iteration, one iteration and one evaluation per chunk) at `--seeds` seeds vmapped, on one device. Each is
@@ -18,6 +19,12 @@ random actions, from the warmed-up state) with one part of the episodic buffer's
   Thrower's `mjx.Data` (`snapshot.restore`, one `mjx.forward` each);
 - rest: what the episodic arm's rollout costs beyond the baseline's with all three taken out (the
   buffered pool's bookkeeping).
+
+`--isolated` times the buffer's own calls alone instead, with no training and no env steps: 25 calls
+of `add_trajectories` (a batch of 80 Thrower trajectories of random content, each ended with
+probability `--done-rate`, into a buffer first filled with such trajectories), of `sample` (`refresh`
+= 10 starts) and of both, each in one `jit(vmap(lax.scan))` over `--seeds` buffers. It runs in a few
+seconds, so it can time another checkout's buffers (`PYTHONPATH=<checkout>`).
 """
 
 from mjx_starts import runtime
@@ -93,13 +100,74 @@ def rollout_fn(restarter, length: int, action_size: int):
   return jax.jit(jax.vmap(run))
 
 
+def isolated(seeds: int, done_rate: float, repeats: int) -> None:
+  """The buffer's calls alone at Figure 3's shapes (see the module docstring)."""
+  from mjx_starts import buffers
+
+  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", (f"num_seeds={seeds}",))
+  env, n, steps = envs.make(cfg.env), cfg.ppo.num_envs, cfg.ppo.unroll_length
+  restarter, buffer = restarts.make(cfg.starts, env, n)
+  example = restarter.example_item()
+  T = restarter.T
+
+  def random_trajs(key):
+    leaves, tree = jax.tree.flatten(example)
+    ks = jax.random.split(key, len(leaves) + 2)
+    states = [jax.random.normal(k, (n, T) + x.shape).astype(x.dtype) for k, x in zip(ks, leaves)]
+    return {
+      "states": jax.tree.unflatten(tree, states),
+      "rewards": jax.random.normal(ks[-2], (n, T)),
+      "length": jax.random.randint(ks[-1], (n,), 1, T + 1),
+      "valid": jnp.ones(n, bool),
+      "class_id": jnp.full(n, -1, jnp.int32),
+      "traj_id": jnp.zeros(n, jnp.int32),
+      "t0": jnp.zeros(n, jnp.int32),
+      "version": jnp.zeros(n, jnp.int32),
+    }
+
+  def fill(key):
+    buf = buffer.init(example)
+    for k in jax.random.split(key, 8):
+      buf = buffer.add_trajectories(buf, random_trajs(k))
+    return buf, random_trajs(jax.random.fold_in(key, 1))
+
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
+  bufs, trajs = jax.jit(jax.vmap(fill))(keys)
+
+  def scan(mode):
+    def run(buf, trajs, key):
+      def body(carry, k):
+        buf, acc = carry
+        if mode != "sample":
+          buf = buffer.add_trajectories(buf, dict(trajs, valid=jax.random.uniform(k, (n,)) < done_rate))
+        if mode != "add":
+          items, _, _ = buffer.sample(buf, k, restarter.refresh)
+          acc = acc + jax.tree.leaves(items)[0].sum()
+        return (buf, acc), None
+
+      return jax.lax.scan(body, (buf, 0.0), jax.random.split(key, steps))[0]
+
+    return jax.jit(jax.vmap(run))
+
+  print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}; buffers from {buffers.__file__}")
+  print(f"{steps} calls at {seeds} seeds x {n} trajectories of T = {T}, done rate {done_rate}; median of {repeats}")
+  for mode in ("add", "sample", "add + sample"):
+    t = timing.median_seconds(scan(mode), lambda: (bufs, trajs, keys), repeats)
+    print(f"  {mode:<14} {t * 1e3:9.1f} ms")
+
+
 def main(argv=None) -> int:
   ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   ap.add_argument("--seeds", type=int, default=4)
   ap.add_argument("--warmup", type=int, default=4, help="chunks trained before timing (fills the buffer)")
   ap.add_argument("--repeats", type=int, default=5, help="timed calls per measurement (the median is reported)")
   ap.add_argument("--no-components", action="store_true", help="only the two chunks")
+  ap.add_argument("--isolated", action="store_true", help="only the buffer's calls, alone (no training)")
+  ap.add_argument("--done-rate", type=float, default=0.08, help="--isolated: share of the batch that ended")
   args = ap.parse_args(argv)
+  if args.isolated:
+    isolated(args.seeds, args.done_rate, args.repeats)
+    return 0
 
   arms = {}
   for arm in ("baseline", "episodic"):
@@ -109,7 +177,9 @@ def main(argv=None) -> int:
     jax.block_until_ready(ts)
     arms[arm] = (cfg, env, algo, ts, chunk)
 
-  times = {arm: timing.median_seconds(chunk, lambda ts=ts: (ts,), args.repeats) for arm, (_, _, _, ts, chunk) in arms.items()}
+  times = {
+    arm: timing.median_seconds(chunk, lambda ts=ts: (ts,), args.repeats) for arm, (_, _, _, ts, chunk) in arms.items()
+  }
   cfg, env, algo, ts, _ = arms["episodic"]
   fill = jnp.mean(jnp.sum(ts.start_buffer.occupied, axis=(1, 2)))
   print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")

@@ -563,7 +563,10 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
     return flat.reshape(stored.shape)
 
   target = jnp.where(written, dest, past_end + jnp.arange(k, dtype=jnp.int32))
-  out = {"rewards": scatter(state.rewards, target, rows["rewards"]), "prefix": scatter(state.prefix, target, rows["prefix"])}
+  out = {
+    "rewards": scatter(state.rewards, target, rows["rewards"]),
+    "prefix": scatter(state.prefix, target, rows["prefix"]),
+  }
 
   w = min(ROWS_PER_PASS, k)
   num_written = jnp.sum(written.astype(jnp.int32))

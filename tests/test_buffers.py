@@ -452,7 +452,9 @@ def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds, rows_p
       batch["version"] = jnp.where(sub, info["version"] - stale, 0)
     got, want = add(st, batch), ref(st, batch)
     for (path, a), b_ in zip(jax.tree_util.tree_leaves_with_path(got), jax.tree.leaves(want)):
-      np.testing.assert_array_equal(np.asarray(a), np.asarray(b_), err_msg=f"round {round_}: {jax.tree_util.keystr(path)}")
+      np.testing.assert_array_equal(
+        np.asarray(a), np.asarray(b_), err_msg=f"round {round_}: {jax.tree_util.keystr(path)}"
+      )
     # vmapped beside a batch that stores nothing: the loops run as long as the longer one needs
     none = dict(batch, valid=jnp.zeros_like(batch["valid"]))
     pair = vadd(jax.tree.map(lambda x: jnp.stack([x, x]), st), jax.tree.map(lambda *x: jnp.stack(x), batch, none))

@@ -126,9 +126,8 @@ def isolated(seeds: int, done_rate: float, repeats: int) -> None:
     }
 
   def fill(key):
-    buf = buffer.init(example)
-    for k in jax.random.split(key, 8):
-      buf = buffer.add_trajectories(buf, random_trajs(k))
+    add = lambda buf, k: (buffer.add_trajectories(buf, random_trajs(k)), None)
+    buf = jax.lax.scan(add, buffer.init(example), jax.random.split(key, 8))[0]
     return buf, random_trajs(jax.random.fold_in(key, 1))
 
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])

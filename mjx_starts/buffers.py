@@ -374,8 +374,9 @@ def episodic_init(example_item: PyTree, num_main: int, num_sub: int, max_len: in
   )
 
 
-def _class_best(state: EpisodicState) -> jax.Array:
-  """The best stored return of each class [M] (-inf for an empty class): its Eq. 1 priority."""
+def _class_best(state) -> jax.Array:
+  """The best stored return of each class [M] (-inf for an empty class): its Eq. 1 priority. ``state``:
+  an ``EpisodicState`` or the ``_Slots`` of one (anything with ``occupied`` and ``ret`` [M, 1+S])."""
   return jnp.max(jnp.where(state.occupied, state.ret, -jnp.inf), axis=1)
 
 
@@ -479,7 +480,7 @@ def _destination(
   a sub goes to the first free sub slot of ``parent_class``, else to its lowest-return sub slot.
   Replacing needs ``_beats``. Returns (class_id, slot, admitted): int32, int32 and bool scalars.
   """
-  best = jnp.max(jnp.where(slots.occupied, slots.ret, -jnp.inf), axis=1)  # a class's Eq. 1 priority
+  best = _class_best(slots)
   free_classes = ~slots.occupied[:, 0]
   lowest_class = jnp.argmin(jnp.where(free_classes, jnp.inf, best))
   main_class = jnp.where(jnp.any(free_classes), jnp.argmax(free_classes), lowest_class)

@@ -109,6 +109,13 @@ def flat_init(example_item: PyTree, capacity: int, prioritized: bool) -> FlatSta
   )
 
 
+def written_slots(state: FlatState, b: int, capacity: int) -> tuple[int, jax.Array]:
+  """(skip, slots): adding a batch of `b` (static) items to `state` drops its first `skip` (overwritten within
+  the batch itself) and writes the rest into `slots` [b - skip] int32, in batch order."""
+  skip = max(b - capacity, 0)
+  return skip, (state.pos + skip + jnp.arange(b - skip, dtype=jnp.int32)) % capacity
+
+
 def flat_add(state: FlatState, items: PyTree, priorities=None, *, capacity: int, priority: Callable) -> FlatState:
   """Write ``items`` (leaves [B, ...]) over the oldest slots in batch order; ``priorities``: raw TD errors [B]
   stored as ``priority(delta)``, or None for the largest priority seen. Only the last ``capacity`` of B
@@ -117,13 +124,12 @@ def flat_add(state: FlatState, items: PyTree, priorities=None, *, capacity: int,
   check_like("flat.add", "items", items, state.items, 1, (b,))
   if priorities is not None and tuple(jnp.shape(priorities)) != (b,):
     raise ValueError(f"flat.add: priorities has shape {tuple(jnp.shape(priorities))}; expected ({b},)")
-  skip = max(b - capacity, 0)  # static: items overwritten within this very batch
+  skip, slots = written_slots(state, b, capacity)
   if skip:
     items = jax.tree.map(lambda x: x[skip:], items)
     if priorities is not None:
       priorities = jnp.asarray(priorities)[skip:]
   k = b - skip
-  slots = (state.pos + skip + jnp.arange(k, dtype=jnp.int32)) % capacity
   new_items = jax.tree.map(
     lambda buf, x: buf.at[slots].set(x.astype(buf.dtype), unique_indices=True), state.items, items
   )

@@ -78,7 +78,7 @@ def test_learnability_never_draws_a_slot_that_is_always_solved():
     restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3), envs.make("point_mass"), 4
   ).rule
   buf = rule.init_buffer({"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)})
-  buf = rule._add(buf, {"snap": {"x": jnp.arange(16.0).reshape(8, 2)}, "t": jnp.zeros(8, jnp.int32)})
+  buf = rule.store(buf, {"snap": {"x": jnp.arange(16.0).reshape(8, 2)}, "t": jnp.zeros(8, jnp.int32)})
   buf = {**buf, "tries": jnp.array([3.0, 3, 3, 3, 0, 0, 0, 0]), "wins": jnp.array([3.0, 0, 1, 2, 0, 0, 0, 0])}
   draws = np.asarray(jax.vmap(lambda k: rule.sample(buf, k, 64)[3].index)(jax.random.split(jax.random.PRNGKey(0), 50)))
   counts = np.bincount(draws.ravel(), minlength=8)

@@ -86,7 +86,11 @@ class FlatStarts(Rule):
       return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])  # explicit: leaves may have empty axes
 
     items = {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])}
-    return self.buffer.add(buf, items, keep(td_errors) if self.cfg.prioritized else None)
+    return self.store(buf, items, keep(td_errors) if self.cfg.prioritized else None)
+
+  def store(self, buf, items, priorities=None):
+    """Add `items` [B] (snap, t) to the buffer: the one write of `add_visited` and `feed_step`."""
+    return self.buffer.add(buf, items, priorities)
 
   def feed(self, buf, transitions, td_errors):
     buf, metrics = self.refresh_priorities(buf, transitions, td_errors)
@@ -95,7 +99,7 @@ class FlatStarts(Rule):
   def feed_step(self, buf, pre, t, count):
     items = {"snap": snapshot.take(self.env, pre), "t": t}
     due = (count // t.shape[0]) % self.cfg.store_every == 0
-    return jax.lax.cond(due, lambda b: self.buffer.add(b, items), lambda b: b, buf)
+    return jax.lax.cond(due, lambda b: self.store(b, items), lambda b: b, buf)
 
   def metrics(self, buf) -> dict:
     out = super().metrics(buf)

@@ -22,69 +22,30 @@ A try counts only while its slot still holds the state the episode began at (`fl
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
-from mjx_starts import flat_buffer, snapshot
-from mjx_starts.rules.flat import FlatStarts
+from mjx_starts.rules.scored import ScoredStarts
 
 
-class LearnabilityStarts(FlatStarts):
-  has_buffer = True
+class LearnabilityStarts(ScoredStarts):
   needs_success = True
 
-  @classmethod
-  def make_buffer(cls, cfg, T: int):
-    return flat_buffer.make_flat(cfg.capacity, False, cfg.alpha, cfg.eps, cfg.priority)  # uniform storage
-
-  @classmethod
-  def refusal(cls, cfg):
-    return None  # no TD errors needed: Brax's trainers run it
-
-  # --- the buffer state: the flat buffer and per-slot counts --------------------------------------
-  def init_buffer(self, example_item):
+  def init_side(self):
     c = self.cfg.capacity
     return {
-      "flat": self.buffer.init(example_item),
       "tries": jnp.zeros(c, jnp.float32),
       "wins": jnp.zeros(c, jnp.float32),
       "stamp": jnp.zeros(c, jnp.int32),  # `clock` at the slot's last update (written or tried)
       "clock": jnp.zeros((), jnp.int32),  # record steps so far
     }
 
-  def size(self, buf):
-    return self.buffer.size(buf["flat"])
-
-  def _add(self, buf, items):
-    """Add `items` [B] to the FIFO; the slots written start with no tries."""
-    flat = buf["flat"]
-    b = jax.tree.leaves(items)[0].shape[0]
-    skip = max(b - self.cfg.capacity, 0)
-    slots = (flat.pos + skip + jnp.arange(b - skip, dtype=jnp.int32)) % self.cfg.capacity
+  def written(self, buf, slots, items, skip):
+    """The slots written start with no tries."""
     return {
-      "flat": self.buffer.add(flat, items),
       "tries": buf["tries"].at[slots].set(0.0),
       "wins": buf["wins"].at[slots].set(0.0),
       "stamp": buf["stamp"].at[slots].set(buf["clock"]),
-      "clock": buf["clock"],
     }
-
-  def add_visited(self, buf, transitions, td_errors):
-    every = self.cfg.store_every
-
-    def keep(x):
-      x = x[::every]
-      return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])
-
-    return self._add(buf, {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])})
-
-  def feed(self, buf, transitions, td_errors):
-    return self.add_visited(buf, transitions, td_errors), {}
-
-  def feed_step(self, buf, pre, t, count):
-    items = {"snap": snapshot.take(self.env, pre), "t": t}
-    due = (count // t.shape[0]) % self.cfg.store_every == 0
-    return jax.lax.cond(due, lambda b: self._add(b, items), lambda b: b, buf)
 
   # --- outcomes: an episode's success counted at the state it began from ---------------------------
   def outcome(self, state, done, success, buf):
@@ -115,11 +76,6 @@ class LearnabilityStarts(FlatStarts):
       temperature=self.cfg.learn_temperature,
       staleness=self.cfg.learn_staleness,
     )
-
-  def sample(self, buf, key, k: int):
-    flat = buf["flat"]
-    idx = jax.random.choice(key, self.cfg.capacity, (k,), p=self.probabilities(buf)).astype(jnp.int32)
-    return self.starts(flat, jax.tree.map(lambda x: x[idx], flat.items), idx)
 
   def metrics(self, buf) -> dict:
     stored = jnp.arange(self.cfg.capacity) < self.size(buf)
@@ -152,8 +108,7 @@ def learnability_probabilities(
   score = jnp.where(tries > 0, p * (1.0 - p), 0.25)
   eligible = stored & ~_dropped(tries, wins, min_tries)
   score = jnp.where(eligible, score, -1.0)
-  desc = -jnp.sort(-score)  # descending
-  rank = jnp.searchsorted(-desc, -score, side="left") + 1  # 1 + how many score strictly higher
+  rank = jnp.searchsorted(jnp.sort(-score), -score, side="left") + 1  # 1 + how many score strictly higher
   h = jnp.where(eligible, rank.astype(jnp.float32) ** (-1.0 / temperature), 0.0)
   p_score = h / jnp.maximum(h.sum(), 1e-30)
   stale = jnp.where(eligible, (clock - stamp).astype(jnp.float32), 0.0)

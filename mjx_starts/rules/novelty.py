@@ -12,11 +12,9 @@ one visit to the cell of each state acted in; a stored state keeps the cell it w
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
-from mjx_starts import flat_buffer, snapshot
-from mjx_starts.rules.flat import FlatStarts
+from mjx_starts.rules.scored import ScoredStarts
 
 _PRIMES = jnp.array([73856093, 19349663, 83492791, 49979687, 86028157, 15485863], jnp.uint32)
 
@@ -37,17 +35,7 @@ def novelty_probabilities(visits, cells, size):
   return w / jnp.maximum(w.sum(), 1e-30)
 
 
-class NoveltyStarts(FlatStarts):
-  has_buffer = True
-
-  @classmethod
-  def make_buffer(cls, cfg, T: int):
-    return flat_buffer.make_flat(cfg.capacity, False, cfg.alpha, cfg.eps, cfg.priority)  # uniform storage
-
-  @classmethod
-  def refusal(cls, cfg):
-    return None
-
+class NoveltyStarts(ScoredStarts):
   def position(self, data):
     """[..., D] the coordinates cells are made of, from pipeline data (or a snapshot's data dict)."""
     if hasattr(self.env, "cell_position"):
@@ -58,51 +46,21 @@ class NoveltyStarts(FlatStarts):
   def cells(self, data):
     return cell_ids(self.position(data), self.cfg.novelty_cell, self.cfg.novelty_buckets)
 
-  def init_buffer(self, example_item):
+  def init_side(self):
     return {
-      "flat": self.buffer.init(example_item),
       "cell": jnp.zeros(self.cfg.capacity, jnp.int32),
       "visits": jnp.zeros(self.cfg.novelty_buckets, jnp.float32),
     }
 
-  def size(self, buf):
-    return self.buffer.size(buf["flat"])
-
-  def _add(self, buf, items):
-    flat = buf["flat"]
-    b = jax.tree.leaves(items)[0].shape[0]
-    skip = max(b - self.cfg.capacity, 0)
-    slots = (flat.pos + skip + jnp.arange(b - skip, dtype=jnp.int32)) % self.cfg.capacity
-    cells = self.cells(items["snap"].data)[skip:]
-    return {**buf, "flat": self.buffer.add(flat, items), "cell": buf["cell"].at[slots].set(cells)}
-
-  def add_visited(self, buf, transitions, td_errors):
-    every = self.cfg.store_every
-
-    def keep(x):
-      x = x[::every]
-      return x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:])
-
-    return self._add(buf, {"snap": jax.tree.map(keep, transitions["snap"]), "t": keep(transitions["t"])})
-
-  def feed(self, buf, transitions, td_errors):
-    return self.add_visited(buf, transitions, td_errors), {}
-
-  def feed_step(self, buf, pre, t, count):
-    items = {"snap": snapshot.take(self.env, pre), "t": t}
-    due = (count // t.shape[0]) % self.cfg.store_every == 0
-    return jax.lax.cond(due, lambda b: self._add(b, items), lambda b: b, buf)
+  def written(self, buf, slots, items, skip):
+    """A stored state keeps the cell it was stored in."""
+    return {"cell": buf["cell"].at[slots].set(self.cells(items["snap"].data)[skip:])}
 
   def record(self, state, pre, reward, done, buf):
     return state, {**buf, "visits": buf["visits"].at[self.cells(pre.pipeline_state)].add(1.0)}
 
   def probabilities(self, buf):
     return novelty_probabilities(buf["visits"], buf["cell"], self.size(buf))
-
-  def sample(self, buf, key, k: int):
-    flat = buf["flat"]
-    idx = jax.random.choice(key, self.cfg.capacity, (k,), p=self.probabilities(buf)).astype(jnp.int32)
-    return self.starts(flat, jax.tree.map(lambda x: x[idx], flat.items), idx)
 
   def metrics(self, buf) -> dict:
     return {

@@ -41,3 +41,21 @@ def chained(rollout, state, key, steps: int, k: int, n: int, size: int):
     state, out = rollout(state, random_actions(sub, k, n, size))
     outs.append(out)
   return state, jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
+
+
+def wrapped_random(wrapped, key, n: int, steps: int, out):
+  """A `brax_starts.wrap_env_fn` env `wrapped` reset for `n` envs and stepped `steps` times with uniform
+  random actions, compiled once: (final state, per-step `out(before, after)` stacked [steps, ...])."""
+
+  @jax.jit
+  def run(key):
+    k0, k1 = jax.random.split(key)
+    state = wrapped.reset(jax.random.split(k0, n))
+
+    def body(s, k):
+      new = wrapped.step(s, jax.random.uniform(k, (n, wrapped.action_size), minval=-1, maxval=1))
+      return new, out(s, new)
+
+    return jax.lax.scan(body, state, jax.random.split(k1, steps))
+
+  return run(key)

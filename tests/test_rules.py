@@ -8,6 +8,7 @@ import functools
 import jax
 import numpy as np
 import pytest
+import rollouts
 from brax.training.agents.ppo import networks as ppo_networks, train as brax_ppo
 from recent_rule import RecentStarts, window
 
@@ -68,18 +69,7 @@ def test_a_registered_rule_steps_through_brax_wrap_env_fn_from_its_own_starts(re
   cfg = restarts.Config(buffer="recent", ratio=0.5, horizon=2, capacity=64, pool_size=4, refresh=4)
   wrapped = brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
 
-  @jax.jit
-  def run(key):
-    k0, k1 = jax.random.split(key)
-    state = wrapped.reset(jax.random.split(k0, 4))
-
-    def body(s, k):
-      s = wrapped.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1))
-      return s, s
-
-    return jax.lax.scan(body, state, jax.random.split(k1, 24))[1]
-
-  states = run(jax.random.PRNGKey(1))
+  _, states = rollouts.wrapped_random(wrapped, jax.random.PRNGKey(1), 4, 24, lambda _, new: new)
   seen = 0
   for i in range(24):  # at each step the wrapper adds the states acted in, then restarts from the buffer
     buf = jax.tree.map(lambda x: x[i], states.info["starts_buffer"])

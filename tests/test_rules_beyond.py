@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import rollouts
 
 import envs
 from envs.point_mass import PointMass
@@ -53,18 +54,8 @@ def test_learnability_counts_every_buffered_episode_under_brax_wrap_env_fn():
   it ended in success; the rule then samples only stored, not dropped slots."""
   wrapped = _learn_wrapped(256)
 
-  @jax.jit
-  def run(key):
-    k0, k1 = jax.random.split(key)
-    state = wrapped.reset(jax.random.split(k0, 4))
-
-    def body(s, k):
-      s = wrapped.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1))
-      return s, (s.done, s.metrics["starts_buffered_per_step"], s.metrics["success"])
-
-    return jax.lax.scan(body, state, jax.random.split(k1, 40))
-
-  last, (done, buffered, success) = run(jax.random.PRNGKey(2))
+  out = lambda _, s: (s.done, s.metrics["starts_buffered_per_step"], s.metrics["success"])
+  last, (done, buffered, success) = rollouts.wrapped_random(wrapped, jax.random.PRNGKey(2), 4, 40, out)
   buf = last.info["starts_buffer"]
   ended = np.asarray(done) * np.asarray(buffered)
   assert ended.sum() >= 8  # buffered episodes of 3 steps ran and ended
@@ -176,18 +167,7 @@ def test_novelty_counts_visits_per_cell_under_brax_wrap_env_fn():
   cfg = restarts.Config(buffer="novelty", ratio=0.5, horizon=3, capacity=256, pool_size=4, refresh=4, novelty_cell=0.25)
   wrapped = brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
 
-  @jax.jit
-  def run(key):
-    k0, k1 = jax.random.split(key)
-    state = wrapped.reset(jax.random.split(k0, 4))
-
-    def body(s, k):
-      qpos = s.pipeline_state.qpos
-      return wrapped.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1)), qpos
-
-    return jax.lax.scan(body, state, jax.random.split(k1, 30))
-
-  last, qpos = run(jax.random.PRNGKey(3))
+  last, qpos = rollouts.wrapped_random(wrapped, jax.random.PRNGKey(3), 4, 30, lambda s, _: s.pipeline_state.qpos)
   buf = last.info["starts_buffer"]
   ids = np.asarray(novelty.cell_ids(qpos, 0.25, 4096)).ravel()
   np.testing.assert_array_equal(np.asarray(buf["visits"]), np.bincount(ids, minlength=4096))

@@ -39,19 +39,19 @@ def xla_opt_level() -> str:
 
 # The heaviest files first, so that pytest-xdist's `--dist loadfile`, which hands out files in collection
 # order, does not end with one worker on a long file while the other idles. The weights: seconds summed over
-# a file's quick tests in `make test` on the 2-core host (2026-12-18, under load, so only their order
-# matters), after the slow moves of that day. Files not named keep their order, after these.
+# a file's quick tests, run serially on the 2-core host (only their order matters). Files not named keep
+# their order, after these.
 HEAVY_FIRST = (
-  "test_brax_starts.py",  # ~95 (its bit-exact test alone ~60)
-  "test_restarts.py",  # ~70
-  "test_ddpg.py",  # ~40
-  "test_fetch_reach.py",  # ~32
-  "test_buffers.py",  # ~31
-  "test_thrower.py",  # ~27
-  "test_point_maze.py",  # ~25 (measured loaded, 2026-12-21)
-  "test_loop.py",  # ~27
-  "test_fetch_reach_joints.py",  # ~25
-  "test_sum_tree.py",  # ~12
+  "test_restarts.py",  # ~36 (serial, idle, 2026-12-22, after that day's slow moves)
+  "test_buffers.py",  # ~36
+  "test_ddpg.py",  # ~34
+  "test_fetch_reach.py",  # ~24
+  "test_thrower.py",  # ~16
+  "test_brax_starts.py",  # ~18
+  "test_loop.py",  # ~18
+  "test_examples.py",  # ~16
+  "test_fetch_reach_joints.py",  # ~15
+  "test_runtime.py",  # ~11
 )
 
 

@@ -62,17 +62,16 @@ def _wrap(cfg, env_name="point_mass_far", **kw):
   return brax_starts.wrap_env_fn(cfg, **kw)(envs.make(env_name), episode_length=T)
 
 
-def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_and_trains_as_brax_own_wrapper():
+def _first_state_env():
+  return envs.make("point_mass", start=(0.97, 0.0), start_noise=0.02)  # pushed right, it terminates in a few steps
+
+
+def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_as_brax_own_wrapper():
   """With Brax's reset rule (the first state again), ratio 0 and no buffer, the wrapped env is Brax's own:
-  30 steps of 8 envs with resets by time limit and by termination give the same states bit for bit, and
-  Brax's PPO through either wrapper, same seed, ends at the same parameters and normaliser to float32
-  rounding (integers exactly). Why not bits there: the two training programs differ (ours carries the
-  restart's ops at ratio 0), so XLA fuses PPO's update around the env step differently; on one host
-  device (the suite's since 2026-12-21; before, `import mjx_starts` had silently given it one per core)
-  they differ by at most 1.1e-7 of a leaf's largest magnitude on the Xeon (XLA level 0; bit for bit at the
-  default level); 1e-5 is allowed. A wrong reset or step changes the rollouts, and with them every
-  parameter, by orders of magnitude more."""
-  env = envs.make("point_mass", start=(0.97, 0.0), start_noise=0.02)  # pushed right, it terminates in a few steps
+  30 steps of 8 envs with resets by time limit and by termination give the same states bit for bit. (That
+  Brax's PPO then trains the same through either wrapper is the next test, `slow`: it compiles two
+  trainings.)"""
+  env = _first_state_env()
   actions = jax.random.uniform(jax.random.PRNGKey(1), (30, 8, 2), minval=-1, maxval=1).at[:, :4, 0].set(1.0)
 
   def rollout(wrap):
@@ -93,6 +92,18 @@ def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_and_trains_as_brax_own_w
     np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(jax.tree.leaves(theirs), jax.tree.leaves(ours))
   )
 
+
+# Two Brax PPO trainings compile (~40 s on 2 cores): CI runs it (make test-all); make test has the stepping above.
+@pytest.mark.slow
+def test_ratio_0_with_brax_reset_rule_trains_as_brax_own_wrapper():
+  """Brax's PPO through either wrapper (ours at ratio 0 with Brax's reset rule), same seed, ends at the
+  same parameters and normaliser to float32 rounding (integers exactly). Why not bits: the two training programs differ (ours carries the
+  restart's ops at ratio 0), so XLA fuses PPO's update around the env step differently; on one host
+  device (the suite's since 2026-12-21; before, `import mjx_starts` had silently given it one per core)
+  they differ by at most 1.1e-7 of a leaf's largest magnitude on the Xeon (XLA level 0; bit for bit at the
+  default level); 1e-5 is allowed. A wrong reset or step changes the rollouts, and with them every
+  parameter, by orders of magnitude more."""
+  env = _first_state_env()
   _, theirs, _ = brax_ppo.train(env, **PPO_KW)
   _, ours, _ = brax_ppo.train(env, wrap_env_fn=brax_starts.wrap_env_fn(restarts.Config(), originals="first"), **PPO_KW)
   assert jax.tree.structure(theirs) == jax.tree.structure(ours)
@@ -145,6 +156,8 @@ def test_episodic_starts_run_for_h_equals_T_minus_t():
   assert (np.asarray(states.info["steps"])[done] == T).all()
 
 
+# Brax's Evaluator compiles its own unroll (~18 s on 2 cores): CI runs it (make test-all).
+@pytest.mark.slow
 def test_brax_evaluation_counts_only_episodes_from_original_starts():
   """Brax wraps its evaluation env with the same function; its Evaluator resets and counts each env's
   first episode. With every slot restarting from the buffer, the metrics equal those of Brax's own

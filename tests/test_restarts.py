@@ -208,6 +208,7 @@ def test_every_start_flagged_buffered_is_a_restored_buffered_state(becomes_ready
   np.testing.assert_array_equal(tr["from_buffer"][1:], started[:-1])
 
 
+@pytest.mark.slow  # a PPO iteration of its own compiles (~16 s on 2 cores): CI runs it (make test-all)
 def test_first_step_td_errors_become_the_start_states_priorities(xla_opt_level):
   """Rollouts as PPO runs them: the TD error of each episode's first step from a flat-buffer state is
   written back at the buffer slot it was sampled from (last occurrence wins), except where that slot

@@ -46,6 +46,7 @@ def _buffered_rows(rs):
   return np.asarray(rs.buffered.origin.index)[marked], np.asarray(rs.buffered.origin.sampled_at)[marked]
 
 
+@pytest.mark.slow  # a PPO run of its own compiles (~15 s on 2 cores): CI runs it (make test-all)
 def test_a_registered_rule_trains_through_our_ppo_from_its_own_starts(recent):
   cfg = config.load(None, RECENT_PPO)
   algo = ppo.make(cfg, envs.make(cfg.env))
@@ -65,6 +66,7 @@ def test_a_registered_rule_trains_through_our_ppo_from_its_own_starts(recent):
   assert np.isfinite(float(metrics["eval_return"]))
 
 
+@pytest.mark.slow  # a wrapped scan of its own compiles (~14 s on 2 cores): CI runs it (make test-all)
 def test_a_registered_rule_steps_through_brax_wrap_env_fn_from_its_own_starts(recent):
   cfg = restarts.Config(buffer="recent", ratio=0.5, horizon=2, capacity=64, pool_size=4, refresh=4)
   wrapped = brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)

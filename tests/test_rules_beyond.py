@@ -48,6 +48,7 @@ def _learn_wrapped(capacity):
   return brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
 
 
+@pytest.mark.slow  # a wrapped scan of its own compiles (~10 s on 2 cores): CI runs it (make test-all)
 def test_learnability_counts_every_buffered_episode_under_brax_wrap_env_fn():
   """Through Brax's env interface (no TD errors): every episode that began at a buffered state and ended
   adds one try to its slot (the buffer never wraps here, so every slot is still current), and a win where
@@ -147,7 +148,7 @@ def test_gate_takes_the_ratio_to_zero_on_a_task_solved_from_its_original_start()
 def test_the_gate_and_learnability_need_a_success_metric():
   cfg = restarts.Config(buffer="flat", ratio=0.5, ratio_gate="success")
   for cfg in (cfg, restarts.Config(buffer="learnability", ratio=0.5)):
-    r = restarts.make(cfg, envs.make("halfcheetah"), 2)
+    r = restarts.make(cfg, envs.make("inverted_pendulum"), 2)  # an env with no success metric, cheap to load
     with pytest.raises(ValueError, match="reports no 'success' metric"):
       jax.eval_shape(r.init, jax.random.PRNGKey(0))
 
@@ -162,6 +163,7 @@ def test_novelty_prefers_the_least_visited_cell():
   assert p.argmax() == 1  # the slot in the unvisited cell
 
 
+@pytest.mark.slow  # a wrapped scan of its own compiles (~12 s on 2 cores): CI runs it (make test-all)
 def test_novelty_counts_visits_per_cell_under_brax_wrap_env_fn():
   """Each step adds one visit to the cell of every state acted in; stored states keep their cells."""
   cfg = restarts.Config(buffer="novelty", ratio=0.5, horizon=3, capacity=256, pool_size=4, refresh=4, novelty_cell=0.25)

@@ -43,6 +43,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # waits out its timeout in a subprocess (~10 s): CI runs it (make test-all)
 def test_a_chunk_that_never_returns_ends_the_run_with_a_report(tmp_path):
   proc = subprocess.run(
     [sys.executable, "-c", SCRIPT, str(tmp_path)],

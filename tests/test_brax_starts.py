@@ -97,12 +97,12 @@ def test_ratio_0_with_brax_reset_rule_steps_bit_exactly_as_brax_own_wrapper():
 @pytest.mark.slow
 def test_ratio_0_with_brax_reset_rule_trains_as_brax_own_wrapper():
   """Brax's PPO through either wrapper (ours at ratio 0 with Brax's reset rule), same seed, ends at the
-  same parameters and normaliser to float32 rounding (integers exactly). Why not bits: the two training programs differ (ours carries the
-  restart's ops at ratio 0), so XLA fuses PPO's update around the env step differently; on one host
-  device (the suite's since 2026-12-21; before, `import mjx_starts` had silently given it one per core)
-  they differ by at most 1.1e-7 of a leaf's largest magnitude on the Xeon (XLA level 0; bit for bit at the
-  default level); 1e-5 is allowed. A wrong reset or step changes the rollouts, and with them every
-  parameter, by orders of magnitude more."""
+  same parameters and normaliser to float32 rounding (integers exactly). Why not bits: the two training
+  programs differ (ours carries the restart's ops at ratio 0), so XLA fuses PPO's update around the env
+  step differently; on one host device (the suite's since 2026-12-21; before, `import mjx_starts` had
+  silently given it one per core) they differ by at most 1.1e-7 of a leaf's largest magnitude on the Xeon
+  (XLA level 0; bit for bit at the default level); 1e-5 is allowed. A wrong reset or step changes the
+  rollouts, and with them every parameter, by orders of magnitude more."""
   env = _first_state_env()
   _, theirs, _ = brax_ppo.train(env, **PPO_KW)
   _, ours, _ = brax_ppo.train(env, wrap_env_fn=brax_starts.wrap_env_fn(restarts.Config(), originals="first"), **PPO_KW)

@@ -133,6 +133,11 @@ class DDPG:
   updates_per_step: int = field(1, low=1)
   batch_size: int = field(256, low=1)
   replay_capacity: int = field(1_000_000, low=1)
+  origin_share: float = field(
+    0.0,
+    doc="replay by origin: at least this share of each batch from transitions of episodes begun at an "
+    "original start, the rest from buffered ones (0: the uniform replay)",
+  )
   warmup_steps: int = field(1_000, low=0, doc="training steps before the first update")
   actor_lr: float = field(1e-3, low=0.0)
   critic_lr: float = field(1e-3, low=0.0)
@@ -189,6 +194,11 @@ class DDPG:
 
   def __post_init__(self):
     schema.check(self, "ddpg")
+    if not 0.0 <= self.origin_share <= 1.0:
+      raise ConfigError(
+        f"ddpg.origin_share: got {self.origin_share!r}; allowed: a number in [0, 1] (the least share of each "
+        "replay batch from original-start transitions; 0: the uniform replay)"
+      )
     r = self.reward_range
     if r is not None and not (
       len(r) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r) and r[0] <= r[1]

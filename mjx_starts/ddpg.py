@@ -33,6 +33,13 @@ takes `updates_per_step` gradient steps once `warmup_steps` training steps have 
 holds a batch (masked with `jnp.where`, so a vmapped sweep runs one program). A chunk is
 `iters_per_chunk` iterations and one greedy evaluation from the original starts.
 
+**Replay by origin** (`origin_share` > 0; beyond the paper). With a start buffer, the episodes begun at
+buffered states crowd the original-start ones out of a uniform replay batch (docs/dial.md). Then every
+stored transition also carries its episode's `from_buffer` flag, and each batch takes at least
+`origin_share` of its rows (and the replay's own share where that is larger) from original-start
+transitions, the rest from buffered ones (`mjx_starts.origin_replay`; logged: `batch_original` per
+update, `replay_original` per chunk). At 0 (the default) the replay is the uniform FIFO, bit for bit.
+
 **Parameter noise** (`exploration: param`). Each env acts with its own perturbed copy of the actor: the
 current weights plus Gaussian noise of the current scale, layer-norm parameters untouched (as
 Baselines). The perturbation is resampled at every iteration, i.e. every `steps_per_update` env steps
@@ -59,7 +66,7 @@ import jax.flatten_util
 import jax.numpy as jnp
 import optax
 
-from mjx_starts import buffers, gradients, loop, normalize, restarts, rollout
+from mjx_starts import buffers, gradients, loop, normalize, origin_replay, restarts, rollout
 from mjx_starts.config import Config
 from mjx_starts.networks import Actor, Critic
 
@@ -74,7 +81,8 @@ class TrainState(loop.TrainState):
   critic_opt: Any
   noise_scale: jax.Array  # adaptive parameter-noise std
   noise_distance: jax.Array  # the last measured action-space distance
-  replay: buffers.FlatState  # transitions: obs, action, reward, next_obs, terminated
+  replay: Any  # transitions: obs, action, reward, next_obs, terminated (a buffers.FlatState); with
+  # `origin_share` > 0 also from_buffer, in an origin_replay.OriginState
   updates: jax.Array  # gradient steps taken
 
 
@@ -93,7 +101,7 @@ class DDPG(NamedTuple):
   perturb: Any  # perturb(actor_params, key, scale) -> actor_params
   action_distance: Any  # action_distance(actor_params, key, scale, obs_normalised) -> d
   adapt_scale: Any  # adapt_scale(scale, d) -> scale
-  replay: buffers.FlatBuffer
+  replay: Any  # buffers.FlatBuffer, or with `origin_share` > 0 an origin_replay.OriginReplay
   steps_per_iter: int
   iters_per_chunk: int
   num_chunks: int
@@ -124,7 +132,7 @@ def make(cfg: Config, env) -> DDPG:
   restarter = restarts.make(cfg.starts, env, d.num_envs)
   nets = _networks(d, env)
   obs_norm = normalize.make(d.normalize_obs, d.obs_clip, d.obs_std_floor)
-  replay = buffers.flat(d.replay_capacity)
+  replay = _replay(d)
   rules = _rules(d, nets)
   noise = _param_noise(d, nets.actor)
   update, learn = _learner(d, nets, rules, noise, replay, obs_norm.apply)
@@ -160,6 +168,15 @@ def make(cfg: Config, env) -> DDPG:
   )
 
 
+def _replay(d):
+  """The replay: a uniform FIFO (`buffers.flat`), or with `origin_share` > 0 the replay by origin, which keeps
+  at least that share of each batch from transitions of episodes begun at an original start
+  (`mjx_starts.origin_replay`)."""
+  if d.origin_share > 0:
+    return origin_replay.make_origin(d.replay_capacity, d.origin_share)
+  return buffers.flat(d.replay_capacity)
+
+
 def _state_fields(d, env, nets, rules, replay):
   """``(init_agent, chunk_metrics)``: DDPG's own fields of the training state from two keys, and what a chunk
   reports of them."""
@@ -173,6 +190,8 @@ def _state_fields(d, env, nets, rules, replay):
       "next_obs": jnp.zeros(env.observation_size),
       "terminated": jnp.zeros(()),
     }
+    if d.origin_share > 0:
+      example[origin_replay.ORIGIN_FIELD] = jnp.zeros(())
     return {
       "params": params,
       "target": params,
@@ -185,13 +204,18 @@ def _state_fields(d, env, nets, rules, replay):
     }
 
   def chunk_metrics(ts: TrainState) -> dict:
-    """At a chunk's end: the current noise scale and distance (not their chunk means), counters."""
-    return {
+    """At a chunk's end: the current noise scale and distance (not their chunk means), counters; with
+    `origin_share`, the replay's share of original-start transitions."""
+    out = {
       "noise_scale": ts.noise_scale,
       "noise_distance": ts.noise_distance,
       "updates": ts.updates,
       "replay_fill": replay.size(ts.replay).astype(jnp.float32),
     }
+    if d.origin_share > 0:
+      n_original, n_buffered = replay.counts(ts.replay)
+      out["replay_original"] = n_original / jnp.maximum(n_original + n_buffered, 1).astype(jnp.float32)
+    return out
 
   return init_agent, chunk_metrics
 
@@ -443,7 +467,7 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
     k_smooth = None
     if d.target_noise > 0:
       k_batch, k_smooth = jax.random.split(k_batch)
-    batch, _, _ = replay.sample(ts.replay, k_batch, d.batch_size)
+    batch = replay.sample(ts.replay, k_batch, d.batch_size)[0]
     obs, next_obs = norm(ts.obs_stats, batch["obs"]), norm(ts.obs_stats, batch["next_obs"])
     y = jax.lax.stop_gradient(rules.td_target(ts.target, batch["reward"], batch["terminated"], next_obs, k_smooth))
     critic, critic_opt, info = _critic_step(rules, ts, obs, batch["action"], y)
@@ -456,6 +480,8 @@ def _learner(d, nets: _Nets, rules: _Rules, noise: _ParamNoise, replay, norm):
       info.update(actor_info)
     if d.clip_target != "none":
       info["target_mean"] = y.mean()
+    if d.origin_share > 0:
+      info["batch_original"] = 1.0 - batch[origin_replay.ORIGIN_FIELD].mean()
     new.update(_adapt_noise(d, noise, ts, k_noise, obs, i))
     active = (ts.steps >= d.warmup_steps) & (replay.size(ts.replay) >= d.batch_size)
     old = {k: getattr(ts, k) for k in LEARNER}
@@ -564,6 +590,8 @@ def _iteration(cfg: Config, restarter, nets: _Nets, rules: _Rules, replay, obs_n
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
     items = {k: flat(tr[k]) for k in ("obs", "action", "reward", "next_obs")}
     items["terminated"] = flat(cut)
+    if d.origin_share > 0:  # the replay by origin: which transitions began at a buffered start
+      items[origin_replay.ORIGIN_FIELD] = flat(tr["from_buffer"]).astype(jnp.float32)
     stats = obs_norm.update(stats, tr["obs"])
     ts = ts.replace(replay=replay.add(ts.replay, items), obs_stats=stats, restarts=rs, start_buffer=buf, steps=steps)
     ts, info = learn(ts, k_upd)

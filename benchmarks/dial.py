@@ -94,7 +94,19 @@ ARMS = (
   Arm("ddpg_baseline", "ddpg", "DDPG baseline", ("starts={buffer: none}", "ratios=null"), 0.0),
   Arm("ddpg_episodic_60", "ddpg", "DDPG episodic 60 %", (EPISODIC, "ratios=[0.6]"), 0.6),
 )
-ARM = {a.name: a for a in ARMS}
+# Beyond the dial's five (run only when --arms names them; the table lists them, the summary, figure and
+# estimate do not): DDPG's episodic arm with the replay by origin (`ddpg.origin_share`, docs/rules.md).
+EXTRA_ARMS = tuple(
+  Arm(
+    f"ddpg_episodic_60_origin{round(100 * share)}",
+    "ddpg",
+    f"DDPG episodic 60 % + replay by origin {share}",
+    (EPISODIC, "ratios=[0.6]", f"ddpg.origin_share={share}"),
+    0.6,
+  )
+  for share in (0.9,)
+)
+ARM = {a.name: a for a in ARMS + EXTRA_ARMS}
 
 
 def family(setting: str) -> str:
@@ -183,7 +195,7 @@ def table(results: dict, rates: dict) -> str:
   ]
   for setting in sorted(results, key=order):
     rate = rates.get(setting, {}).get("random", {}).get("touch")
-    for arm in ARMS:
+    for arm in ARM.values():
       if arm.name not in results[setting]:
         continue
       r = results[setting][arm.name]
@@ -300,7 +312,7 @@ def collect(out: str) -> dict:
   """{setting: {arm: record}} of every finished arm under `out`."""
   results = {}
   for setting in envs.DIAL_NAMES:
-    for arm in ARMS:
+    for arm in ARM.values():
       record = _read_json(os.path.join(out, setting, f"{arm.name}.json"))
       if record:
         results.setdefault(setting, {})[arm.name] = record
@@ -474,7 +486,9 @@ def parse_budget(text: str) -> dict:
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--settings", default="dial", help="comma-separated settings of envs.DIAL (default: all)")
-  p.add_argument("--arms", default=",".join(ARM), help="comma-separated arms (default: all five)")
+  p.add_argument(
+    "--arms", default=",".join(a.name for a in ARMS), help=f"comma-separated arms (default: the five; also {', '.join(a.name for a in EXTRA_ARMS)})"
+  )
   p.add_argument("--budget", default=None, help="training steps per run: N, or ppo=N,ddpg=M")
   p.add_argument("--seeds", type=int, default=None, help=f"seeds per arm (default {SEEDS})")
   p.add_argument("--first-seed", type=int, default=FIRST_SEED)

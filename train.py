@@ -38,7 +38,8 @@ def main(argv=None):
     import jax
 
     jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
-  from mjx_starts import checkpoint, config, plots, rules, runner, summary
+  from mjx_starts import checkpoint, config, plots, rules, runner
+  from mjx_starts.experiments import summary
 
   try:
     cfg = config.load(args.config, tuple(args.overrides))

@@ -37,7 +37,8 @@ from brax.training.agents.ppo import networks as ppo_networks, train as brax_ppo
 from brax.training.agents.sac import networks as sac_networks, train as brax_sac  # noqa: E402
 
 import envs  # noqa: E402
-from mjx_starts import brax_starts, restarts, summary  # noqa: E402
+from mjx_starts import brax_starts, restarts  # noqa: E402
+from mjx_starts.experiments import summary
 
 # The demo's PPO (configs/default.yaml) in Brax's terms: 30 envs x 64 steps per update (1,920), 30
 # minibatches of one 64-step trajectory, 10 epochs, lr 1e-3, 2x64 tanh nets, Brax's tanh-normal head;

@@ -25,7 +25,8 @@ runtime.configure()
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from mjx_starts import buffers, sum_tree, timing  # noqa: E402
+from mjx_starts import buffers, sum_tree  # noqa: E402
+from mjx_starts.experiments import timing
 
 try:
   import flashbax  # noqa: E402

@@ -49,7 +49,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 import envs
-from mjx_starts import config, ddpg, timing
+from mjx_starts import config, ddpg
+from mjx_starts.experiments import timing
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "configs", "paper", "fig2_fetch_reach_ddpg_baseline.yaml")

@@ -21,7 +21,8 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from mjx_starts import config, plots, summary  # noqa: E402
+from mjx_starts import config, plots  # noqa: E402
+from mjx_starts.experiments import summary
 
 
 def random_reach(env_name: str, n: int, seed: int = 0) -> dict:

@@ -56,7 +56,8 @@ runtime.configure()  # XLA:CPU flags before JAX starts
 import yaml  # noqa: E402
 
 import envs  # noqa: E402
-from mjx_starts import config as config_lib, plots, reproduce  # noqa: E402
+from mjx_starts import config as config_lib, plots  # noqa: E402
+from mjx_starts.experiments import reproduce
 
 LEVEL = reproduce.TARGET  # 90 % greedy success
 BUDGET = {"ppo": 400_000, "ddpg": 80_000}

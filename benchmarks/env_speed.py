@@ -35,7 +35,7 @@ import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjx_starts import timing  # noqa: E402
+from mjx_starts.experiments import timing  # noqa: E402
 
 
 def make_env(name: str):

@@ -40,7 +40,8 @@ import jax
 import jax.numpy as jnp
 
 import envs
-from mjx_starts import ppo, reproduce, restarts, rollout, timing
+from mjx_starts import ppo, restarts, rollout
+from mjx_starts.experiments import reproduce, timing
 from mjx_starts.pools import Origin
 
 print = functools.partial(print, flush=True)

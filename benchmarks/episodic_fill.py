@@ -17,7 +17,8 @@ import argparse
 import numpy as np
 
 import envs
-from mjx_starts import reproduce, runner
+from mjx_starts import runner
+from mjx_starts.experiments import reproduce
 
 
 def main(argv=None) -> int:

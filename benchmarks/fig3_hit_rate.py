@@ -18,7 +18,8 @@ from mjx_starts import runtime
 
 runtime.configure()  # XLA:CPU flags before JAX starts (mjx_starts/runtime.py)
 
-from mjx_starts import plots, reproduce, runner, timing
+from mjx_starts import plots, runner
+from mjx_starts.experiments import reproduce, timing
 
 
 def main():

@@ -42,7 +42,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
-from mjx_starts import config, evaluate, ppo, timing  # noqa: E402
+from mjx_starts import config, evaluate, ppo  # noqa: E402
+from mjx_starts.experiments import timing
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -16,7 +16,8 @@ runtime.configure()
 import jax
 
 import envs
-from mjx_starts import buffers, restarts, timing
+from mjx_starts import buffers, restarts
+from mjx_starts.experiments import timing
 
 
 def main():

@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 
 import envs
-from mjx_starts import config, ppo, timing
+from mjx_starts import config, ppo
+from mjx_starts.experiments import timing
 
 UNROLL, BATCH, MINIBATCHES, EPOCHS = 20, 512, 32, 8  # Brax PPO halfcheetah
 

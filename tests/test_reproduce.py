@@ -7,7 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from mjx_starts import config, reproduce
+from mjx_starts import config
+from mjx_starts.experiments import reproduce
 
 PAPER = reproduce.CONFIG_DIR
 

@@ -1,6 +1,6 @@
 """The end-of-run table (mjx_starts.summary) on synthetic metrics: exact values."""
 
-from mjx_starts import summary
+from mjx_starts.experiments import summary
 
 
 def _rows(curves):

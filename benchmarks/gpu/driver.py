@@ -52,9 +52,11 @@ def drive(fam: str, out: str, arms: list, stop_at: float, dry: bool, seeds: str 
   import jax
   import numpy as np
 
-  from mjx_starts import checkpoint, reproduce, runner
+  from mjx_starts import checkpoint, runner
 
   # Compiled programs kept beside the run folders: a later call on the warm machine (or one that carries
+  from mjx_starts.experiments import reproduce
+
   # the tarball in, when the cache fits in it) skips the compile of each arm.
   for option, value in (
     ("jax_compilation_cache_dir", os.path.join(out, CACHE)),
@@ -156,7 +158,8 @@ def draw(fam: str, out: str, dry: bool = False):
   """Merge each arm's run folder with its seed slices into `<out>/figure/` (each run, a (ratio, seed), from
   the one folder where it got furthest), then write the figure (Figure 3: `mjx_starts.reproduce.draw`, its
   table and PNG; Figure 4: eval returns) and `figure/summary.json`."""
-  from mjx_starts import loop, plots, reproduce
+  from mjx_starts import loop, plots
+  from mjx_starts.experiments import reproduce
 
   fig_dir = os.path.join(out, "figure")
   shutil.rmtree(fig_dir, ignore_errors=True)

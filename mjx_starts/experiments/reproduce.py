@@ -33,6 +33,7 @@ import json
 import os
 import sys
 import time
+from importlib import resources
 from typing import Optional
 
 from mjx_starts import runtime
@@ -43,7 +44,11 @@ import numpy as np
 
 from mjx_starts import config as config_lib, plots, rules
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "paper")
+# The package data (pyproject.toml) this command reads, on disk in a checkout and in an installed wheel: the
+# paper's configs (the repo's configs/paper/) and SB3's reference curves (the repo's docs/data/anchors/).
+_DATA = resources.files("mjx_starts.experiments")
+CONFIG_DIR = os.fspath(_DATA / "paper")
+ANCHOR_DIR = os.fspath(_DATA / "anchors")
 TARGET = 0.9  # "steps to reach 90 % success": first evaluation where the mean over seeds >= 0.9
 FULL_ROUNDS = 5  # a seed "reaches 100 %" with success 1.0 in this many consecutive evaluations
 
@@ -363,9 +368,6 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   with open(md, "w") as f:
     f.write(markdown(fig, table, missing))
   return png, md, table
-
-
-ANCHOR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "data", "anchors")
 
 
 def anchor_curve(algo: str, folder: str = ANCHOR_DIR):

@@ -278,7 +278,6 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   with (`<out>/<arm>/config.yaml`); returns (png, md, table rows). Arms without metrics are left out
   (and named in the table)."""
   import matplotlib
-  import matplotlib.ticker
 
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
@@ -288,75 +287,13 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   for ax, (panel, names) in zip(axes[0], fig.panels):
     lines = []
     for name in names:
-      path = os.path.join(out, name, "metrics.jsonl")
-      if not os.path.exists(path):
+      arm = _arm(fig, out, panel, name)
+      if arm is None:
         missing.append(name)
         continue
-      ran = os.path.join(out, name, "config.yaml")  # the config this arm ran with (runner writes it)
-      cfg = config_lib.load(ran) if os.path.exists(ran) else load_config(name)
-      rows = plots.load(path)
-      run_seeds = {(r["ratio"], r["seed"]) for r in rows}
-      kept_rows = keep_runs(rows, fig.hit_within)
-      record = _read_json(os.path.join(out, cfg.name, "reproduce.json"))
-      stats = summarize(kept_rows, fig.metric)
-      for ratio in sorted({r for r, _ in run_seeds}):
-        s = stats.get(ratio)
-        label = _line_label(cfg, ratio)
-        table.append(
-          {
-            "arm": f"{panel} {label}",
-            "config": cfg.name,
-            "ratio": ratio,
-            "seeds_run": sum(1 for r, _ in run_seeds if r == ratio),
-            "seeds": s["seeds"] if s else 0,
-            "final": s["final"] if s else None,
-            "final_se": s["final_se"] if s else None,
-            "steps_to_target": s["steps_to_target"] if s else None,
-            "seed_target": s["seed_target"] if s else None,
-            "seed_target_se": s["seed_target_se"] if s else None,
-            "seed_target_n": s["seed_target_n"] if s else 0,
-            "full_share": s["full_share"] if s else None,
-            "full_seeds": s["full_seeds"] if s else 0,
-            "auc": s["auc"] if s else None,
-            "auc_se": s["auc_se"] if s else None,
-            "learned": s["learned"] if s else None,
-            "learned_se": s["learned_se"] if s else None,
-            "wall_s": record.get("wall_s"),
-            "device": record.get("device"),
-          }
-        )
-        if s:
-          shown = label if fig.hit_within is None else f"{label} ({s['seeds']}/{table[-1]['seeds_run']} seeds)"
-          lines.append((ratio, label, shown, s["curve"]))
-    for ratio, label, shown, (x, m, se) in lines:
-      color = "black" if label == "baseline" else f"C{round(ratio * 10) % 10}"  # one color per ratio in all panels
-      ax.plot(x, m, label=shown, color=color)
-      ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
-    for algo in (a for p, a in fig.anchors if p == panel):
-      curve = anchor_curve(algo)
-      if curve is not None:
-        x, m, n = curve
-        label = f"SB3 {algo.upper()} on the real FetchReach-v4 ({n} seed{'s' if n > 1 else ''})"
-        ax.plot(x, m, color="0.55", linestyle="--", marker=".", label=label)
-    ax.set_title(panel)
-    ax.set_xlabel("training steps")
-    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g}k" if x else "0"))
-    ax.set_ylabel("success rate" + (" (any of the evaluation episodes)" if fig.metric == "eval_any_success" else ""))
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-      ax.legend(loc="lower right", fontsize=8)
-    if not lines:
-      ax.text(
-        0.5,
-        0.5,
-        "not run:\n" + "\n".join(names),
-        ha="center",
-        va="center",
-        transform=ax.transAxes,
-        fontsize=8,
-        color="gray",
-      )
+      table += arm[0]
+      lines += arm[1]
+    _draw_panel(ax, fig, panel, names, lines)
   mpl_fig.suptitle(fig.title)
   mpl_fig.tight_layout()
   os.makedirs(out, exist_ok=True)
@@ -368,6 +305,70 @@ def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:
   with open(md, "w") as f:
     f.write(markdown(fig, table, missing))
   return png, md, table
+
+
+# A table row's statistics from `summarize`, in the row's order, and their value for a ratio with no kept seed.
+_ROW_STATS = (
+  ("seeds", 0), ("final", None), ("final_se", None), ("steps_to_target", None), ("seed_target", None),
+  ("seed_target_se", None), ("seed_target_n", 0), ("full_share", None), ("full_seeds", 0), ("auc", None),
+  ("auc_se", None), ("learned", None), ("learned_se", None),
+)  # fmt: skip
+
+
+def _arm(fig: Figure, out: str, panel: str, name: str):
+  """One arm of `fig` from `<out>/<name>/`: (table rows, curves), one of each per ratio it ran (a curve
+  only where seeds were kept: (ratio, label, legend entry, (steps, mean, se))); None without metrics."""
+  path = os.path.join(out, name, "metrics.jsonl")
+  if not os.path.exists(path):
+    return None
+  ran = os.path.join(out, name, "config.yaml")  # the config this arm ran with (runner writes it)
+  cfg = config_lib.load(ran) if os.path.exists(ran) else load_config(name)
+  rows = plots.load(path)
+  run_seeds = {(r["ratio"], r["seed"]) for r in rows}
+  record = _read_json(os.path.join(out, cfg.name, "reproduce.json"))
+  stats = summarize(keep_runs(rows, fig.hit_within), fig.metric)
+  table, curves = [], []
+  for ratio in sorted({r for r, _ in run_seeds}):
+    s = stats.get(ratio)
+    label = _line_label(cfg, ratio)
+    seeds_run = sum(1 for r, _ in run_seeds if r == ratio)
+    table.append(
+      {"arm": f"{panel} {label}", "config": cfg.name, "ratio": ratio, "seeds_run": seeds_run,
+       **{k: s[k] if s else empty for k, empty in _ROW_STATS},
+       "wall_s": record.get("wall_s"), "device": record.get("device")}
+    )  # fmt: skip
+    if s:
+      shown = label if fig.hit_within is None else f"{label} ({s['seeds']}/{seeds_run} seeds)"
+      curves.append((ratio, label, shown, s["curve"]))
+  return table, curves
+
+
+def _draw_panel(ax, fig: Figure, panel: str, names: tuple, lines: list):
+  """One panel: each arm's curves (`_arm`) with their standard-error bands, SB3's reference curves where
+  `fig.anchors` names the panel, and "not run" where no arm has metrics."""
+  import matplotlib.ticker
+
+  for ratio, label, shown, (x, m, se) in lines:
+    color = "black" if label == "baseline" else f"C{round(ratio * 10) % 10}"  # one color per ratio in all panels
+    ax.plot(x, m, label=shown, color=color)
+    ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
+  for algo in (a for p, a in fig.anchors if p == panel):
+    curve = anchor_curve(algo)
+    if curve is not None:
+      x, m, n = curve
+      label = f"SB3 {algo.upper()} on the real FetchReach-v4 ({n} seed{'s' if n > 1 else ''})"
+      ax.plot(x, m, color="0.55", linestyle="--", marker=".", label=label)
+  ax.set_title(panel)
+  ax.set_xlabel("training steps")
+  ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g}k" if x else "0"))
+  ax.set_ylabel("success rate" + (" (any of the evaluation episodes)" if fig.metric == "eval_any_success" else ""))
+  ax.set_ylim(-0.02, 1.02)
+  ax.grid(alpha=0.3)
+  if ax.get_legend_handles_labels()[0]:
+    ax.legend(loc="lower right", fontsize=8)
+  if not lines:
+    text = "not run:\n" + "\n".join(names)
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=8, color="gray")
 
 
 def anchor_curve(algo: str, folder: str = ANCHOR_DIR):

@@ -367,6 +367,15 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
   return out
 
 
+def _entries(trajs: dict, order) -> dict:
+  """The bookkeeping fields of `trajs` (rewards, valid and ``_INT_FIELDS``) in the order `order`, typed."""
+  entries = {f: jnp.asarray(trajs[f])[order] for f in ("rewards", "valid") + _INT_FIELDS}
+  for f in _INT_FIELDS:
+    entries[f] = entries[f].astype(jnp.int32)
+  entries["valid"] = entries["valid"].astype(bool)
+  return entries
+
+
 def episodic_add_trajectories(
   state: EpisodicState, trajs: dict, admission: str = "beats_lowest", max_adds: Optional[int] = None
 ) -> EpisodicState:
@@ -414,10 +423,7 @@ def episodic_add_trajectories(
   valid = jnp.asarray(trajs["valid"], bool)
   order = jnp.argsort(~valid, stable=True)[:considered]  # valid entries first, in batch order
   count = jnp.minimum(jnp.sum(valid.astype(jnp.int32)), considered)
-  entries = {f: jnp.asarray(trajs[f])[order] for f in ("rewards", "valid") + _INT_FIELDS}
-  for f in _INT_FIELDS:
-    entries[f] = entries[f].astype(jnp.int32)
-  entries["valid"] = entries["valid"].astype(bool)
+  entries = _entries(trajs, order)
   rows = _rows(state, entries)
   slots = _Slots(occupied=state.occupied, version=state.version, length=state.length, ret=state.ret)
   slots, dest = _admit(slots, rows, entries, count, admission)

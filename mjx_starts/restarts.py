@@ -239,23 +239,7 @@ class Restarter:
   def init_from(self, env_state, pool_key, key) -> State:
     """The state of envs that start at `env_state` [N] (original starts); the pools drawn with `pool_key`.
     `env_state` None: a trainer that keeps the env states itself keeps only the bookkeeping here."""
-    n = self.num_envs
-    pool_env = self._reset(pool_key, self.pool_size)
-    pool = pools.originals(pool_env, self.T)
-    traj = self.rule.init_record(pool_env if env_state is None else env_state, n)
-    if self.needs_success and "success" not in pool_env.metrics:
-      raise ValueError(
-        f"starts: the env reports no 'success' metric, which starts.buffer {self.cfg.buffer!r} / "
-        f"starts.ratio_gate {self.cfg.ratio_gate!r} read; allowed: an env with one, or ratio_gate 'none' and "
-        f"a rule that needs none ({', '.join(k for k, r in rules.RULES.items() if not r.needs_success)})"
-      )
-    gate = success_gate.init() if self.cfg.ratio_gate == "success" else None
-    z = jnp.zeros(n, jnp.int32)
-    return State(
-      env=env_state, t=z, steps=z, horizon=jnp.full(n, self.T, jnp.int32), from_buffer=jnp.zeros(n, bool),
-      origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj, gate=gate,
-      originals=pool, buffered=pool, key=key,
-    )  # fmt: skip
+    return initial_state(self, env_state, pool_key, key)
 
   def buffer_ready(self, buffer_state, train_steps):
     """Whether buffered starts may be used: enough stored (the rule's `ready`) and `start_after` steps passed."""
@@ -264,13 +248,8 @@ class Restarter:
     return self.rule.ready(buffer_state) & (train_steps >= self.cfg.start_after)
 
   def buffer_slots(self, key, ratio):
-    """[N] bool: which done envs would restart from the buffer (mode `slots` or `episodes`)."""
-    if self.cfg.mode == "slots" and isinstance(ratio, (int, float)):
-      buffered_slots(ratio, self.num_envs)  # a concrete ratio is checked here; a traced one by the caller
-    ratio = jnp.asarray(ratio, jnp.float32)
-    if self.cfg.mode == "slots":
-      return jnp.arange(self.num_envs) < jnp.round(ratio * self.num_envs)
-    return jax.random.uniform(key, (self.num_envs,)) < ratio
+    """[N] bool: which done envs would restart from the buffer (`slot_mask` in mode `cfg.mode`)."""
+    return slot_mask(self.cfg.mode, self.num_envs, key, ratio)
 
   def step(self, state: State, action, buffer_state=None, ratio=0.0, train_steps=0):
     """One env step with auto-reset. Returns (state, transition, buffer_state).
@@ -285,13 +264,7 @@ class Restarter:
     terminated = nxt.done > 0
     truncated = (state.steps + 1 >= state.horizon) & ~terminated
     done = terminated | truncated
-    f32 = lambda x: x.astype(jnp.float32)
-    transition = dict(
-      obs=pre.obs, action=action, reward=nxt.reward, next_obs=nxt.obs, terminated=f32(terminated),
-      truncated=f32(truncated), done=f32(done), from_buffer=state.from_buffer,
-      episode_return=state.ep_return + nxt.reward, episode_length=state.steps + 1, metrics=nxt.metrics, t=state.t,
-    )  # fmt: skip
-    transition.update(self.rule.transition(state, pre))
+    transition = {**_transition(state, action, nxt, terminated, truncated), **self.rule.transition(state, pre)}
     state, buffer_state = self.record(state, pre, nxt.reward, done, buffer_state, nxt.metrics.get("success"))
     state, starts = self.restart(state, done, buffer_state, ratio, train_steps)
     return state.replace(env=merge(done, starts.env, nxt)), transition, buffer_state
@@ -306,27 +279,17 @@ class Restarter:
     if success is None:
       return state, buffer_state
     buffer_state = self.rule.outcome(state, done, success, buffer_state)
-    if state.gate is not None:
-      cfg = self.cfg
-      gate = success_gate.update(
-        state.gate, done, state.from_buffer, success, target=cfg.gate_target, rate=cfg.gate_rate
-      )
-      state = state.replace(gate=gate)
-    return state, buffer_state
+    cfg = self.cfg
+    gate = success_gate.step(state.gate, done, state.from_buffer, success, target=cfg.gate_target, rate=cfg.gate_rate)
+    return state.replace(gate=gate), buffer_state
 
   def ratio(self, state: State, ratio):
     """The ratio in effect: `ratio`, scaled by the success gate with ``starts.ratio_gate`` 'success'."""
-    if state.gate is None:
-      return ratio
-    return jnp.asarray(ratio, jnp.float32) * success_gate.value(state.gate, target=self.cfg.gate_target)
+    return success_gate.scaled(state.gate, ratio, target=self.cfg.gate_target)
 
   def state_metrics(self, state: State, ratio) -> dict:
     """Chunk-end metrics of the restart state: the gated ratio (`start_ratio`) and the gate's success rates."""
-    if state.gate is None:
-      return {}
-    g = state.gate
-    return {"start_ratio": self.ratio(state, ratio), "gate_success_original": g.original,
-            "gate_success_buffered": g.buffered, "gate_factor": g.factor}  # fmt: skip
+    return success_gate.metrics(state.gate, ratio, target=self.cfg.gate_target)
 
   def restart(self, state: State, done, buffer_state, ratio, train_steps):
     """Which start each done env takes (`done` [N] bool), after `record`: (state, starts). Buffer slots
@@ -340,6 +303,54 @@ class Restarter:
     new, starts = take_starts(state.replace(key=k_next), done, want_buf)
     originals, buffered = refill(self, k_refill, new, buffer_state, train_steps)
     return new.replace(originals=originals, buffered=buffered), starts
+
+
+def slot_mask(mode: str, num_envs: int, key, ratio):
+  """[num_envs] bool: the slots whose done envs restart from the buffer at `ratio`: the first
+  ``ratio * num_envs`` in mode ``slots`` (a concrete ratio checked by `buffered_slots`; a traced one by the
+  caller), a Bernoulli(`ratio`) draw each with `key` in mode ``episodes``."""
+  if mode == "slots" and isinstance(ratio, (int, float)):
+    buffered_slots(ratio, num_envs)
+  ratio = jnp.asarray(ratio, jnp.float32)
+  if mode == "slots":
+    return jnp.arange(num_envs) < jnp.round(ratio * num_envs)
+  return jax.random.uniform(key, (num_envs,)) < ratio
+
+
+def _transition(state: State, action, nxt, terminated, truncated) -> dict:
+  """A step's transition from the states acted in (`state.env`) to `nxt`, but the rule's fields."""
+  f32 = lambda x: x.astype(jnp.float32)
+  return dict(
+    obs=state.env.obs, action=action, reward=nxt.reward, next_obs=nxt.obs, terminated=f32(terminated),
+    truncated=f32(truncated), done=f32(terminated | truncated), from_buffer=state.from_buffer,
+    episode_return=state.ep_return + nxt.reward, episode_length=state.steps + 1, metrics=nxt.metrics, t=state.t,
+  )  # fmt: skip
+
+
+def initial_state(r: Restarter, env_state, pool_key, key) -> State:
+  """`Restarter.init_from` of restarter `r`: every env at an original start (t 0, horizon T), both pools
+  of fresh draws, the rule's empty record and, with ``starts.ratio_gate`` 'success', a fresh gate."""
+  n = r.num_envs
+  pool_env = r._reset(pool_key, r.pool_size)
+  pool = pools.originals(pool_env, r.T)
+  traj = r.rule.init_record(pool_env if env_state is None else env_state, n)
+  if r.needs_success and "success" not in pool_env.metrics:
+    raise ValueError(_no_success(r.cfg))
+  gate = success_gate.init() if r.cfg.ratio_gate == "success" else None
+  z = jnp.zeros(n, jnp.int32)
+  return State(
+    env=env_state, t=z, steps=z, horizon=jnp.full(n, r.T, jnp.int32), from_buffer=jnp.zeros(n, bool),
+    origin=Origin.original(n), ep_return=jnp.zeros(n, jnp.float32), traj=traj, gate=gate,
+    originals=pool, buffered=pool, key=key,
+  )  # fmt: skip
+
+
+def _no_success(cfg: Config) -> str:
+  return (
+    f"starts: the env reports no 'success' metric, which starts.buffer {cfg.buffer!r} / "
+    f"starts.ratio_gate {cfg.ratio_gate!r} read; allowed: an env with one, or ratio_gate 'none' and "
+    f"a rule that needs none ({', '.join(k for k, r in rules.RULES.items() if not r.needs_success)})"
+  )
 
 
 def refill(r: Restarter, key, state: State, buffer_state, train_steps):

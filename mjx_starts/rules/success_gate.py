@@ -22,6 +22,8 @@ Pure functions over `GateState`; the restarter updates it at every step from the
 
 from __future__ import annotations
 
+from typing import Optional
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -65,3 +67,23 @@ def update(g: GateState, done, from_buffer, success, *, target: float, rate: flo
 def value(g: GateState, *, target: float) -> jax.Array:
   """The gate in [0, 1] that scales the configured ratio."""
   return jnp.clip(1.0 - g.original / target, 0.0, 1.0) * g.factor
+
+
+def step(g: Optional[GateState], done, from_buffer, success, *, target: float, rate: float) -> Optional[GateState]:
+  """`update`, or None without a gate (`g` None)."""
+  return None if g is None else update(g, done, from_buffer, success, target=target, rate=rate)
+
+
+def scaled(g: Optional[GateState], ratio, *, target: float):
+  """The ratio in effect: `ratio` scaled by `value`, or `ratio` itself without a gate (`g` None)."""
+  if g is None:
+    return ratio
+  return jnp.asarray(ratio, jnp.float32) * value(g, target=target)
+
+
+def metrics(g: Optional[GateState], ratio, *, target: float) -> dict:
+  """The gated ratio (`start_ratio`) and the gate's success rates and factor; {} without a gate."""
+  if g is None:
+    return {}
+  return {"start_ratio": scaled(g, ratio, target=target), "gate_success_original": g.original,
+          "gate_success_buffered": g.buffered, "gate_factor": g.factor}  # fmt: skip

@@ -344,3 +344,30 @@ def test_anchor_curve_is_the_mean_over_seeds_at_their_common_evaluations(tmp_pat
   steps, mean, n = reproduce.anchor_curve("ppo", str(tmp_path))
   assert (steps.tolist(), mean.tolist(), n) == ([0, 10, 20], [0.0, 0.25, 0.75], 2)
   assert reproduce.anchor_curve("ddpg", str(tmp_path)) is None
+
+
+def test_the_wheel_carries_every_config_a_figure_runs_and_the_curves_it_draws():
+  """pyproject.toml's package data of mjx_starts.experiments covers each figure's configs and SB3's curves
+  (`anchor_curve`), read through the package; its package list covers every package of the repo's two
+  (a plain list once left mjx_starts.rules out of the wheel)."""
+  import fnmatch
+  from importlib import resources
+  from pathlib import Path
+
+  tomllib = pytest.importorskip("tomllib")
+  root = Path(__file__).resolve().parent.parent
+  setup = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+  data = resources.files("mjx_starts.experiments")
+  needed = [f"paper/{name}.yaml" for fig in reproduce.FIGURES.values() for name in reproduce.arms(fig)]
+  needed += [f"anchors/{p.name}" for p in (data / "anchors").iterdir() if fnmatch.fnmatch(p.name, "real_*_seed*.json")]
+  assert len(needed) == 12 + 3 and all((data / n).is_file() for n in needed), needed
+  patterns = setup["package-data"]["mjx_starts.experiments"]
+  assert [n for n in needed if not any(fnmatch.fnmatch(n, p) for p in patterns)] == []
+  packages = sorted(
+    ".".join(p.parent.relative_to(root).parts)
+    for top in ("mjx_starts", "envs")
+    for p in (root / top).rglob("__init__.py")
+  )
+  assert "mjx_starts.rules" in packages and "mjx_starts.experiments" in packages
+  include = setup["packages"]["find"]["include"]
+  assert [p for p in packages if not any(fnmatch.fnmatch(p, i) for i in include)] == []

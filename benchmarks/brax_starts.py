@@ -4,7 +4,7 @@ Each run is Brax's unchanged ``ppo.train`` / ``sac.train``; the buffer arm passe
 ``wrap_env_fn=brax_starts.wrap_env_fn(cfg)``, the baseline Brax's own wrapper. Seeds run one after the
 other (Brax's trainers are host loops, not vmappable). Per seed: the evaluation curve (Brax's
 ``Evaluator``: greedy actions, from the original starts only), steps to the first success and to 90 %
-success; per arm the `mjx_starts.summary` table. Writes JSON (``--out``).
+success; per arm the `mjx_starts.experiments.summary` table. Writes JSON (``--out``).
 
     python benchmarks/brax_starts.py --task ppo_point_mass_far --seeds 0 1 2 3 4 \\
         --out docs/data/brax/ppo_point_mass_far.json
@@ -205,7 +205,7 @@ def starts_config(task: str, overrides: list) -> restarts.Config:
 
 
 def table(task: str, runs: list) -> str:
-  """The `mjx_starts.summary` table of `runs` of `task` (both arms)."""
+  """The `mjx_starts.experiments.summary` table of `runs` of `task` (both arms)."""
   cfg = TASKS[task][5]
   rows = [dict(c, ratio=0.0 if r["arm"] == "baseline" else cfg.ratio, seed=r["seed"]) for r in runs for c in r["curve"]]
   metric = "eval_any_success" if "thrower" in task else "eval_success"

@@ -4,7 +4,7 @@
     python benchmarks/buffers.py --quick    # a small subset (about a minute on 2 CPU cores)
 
 Each op is jitted on its own (state donated, as a training loop would) and timed by
-``mjx_starts.timing.median_seconds`` (the median of ``--repeats`` calls after a warm-up); ``fused``
+``mjx_starts.experiments.timing.median_seconds`` (the median of ``--repeats`` calls after a warm-up); ``fused``
 is add + sample + update_priorities inside one jit, which is how training uses the buffer. The item
 is a small MJX-like snapshot (qpos, qvel, qacc_warmstart [9], ctrl [4], goal [3], time, t: 35
 float32 + 1 int32). flashbax (a benchmark-only dependency, ``pip install flashbax==0.1.3

@@ -3,7 +3,7 @@
 Ours: the Figure 2 DDPG config (FetchReach, 10 envs x 50 steps, 250 gradient steps of batch 256 per
 iteration: 0.5 gradient steps per env step; TD3's twin critics and delayed actor since #31), `--seeds`
 seeds vmapped in one program; one chunk of `--iters` iterations timed after a warm-up
-(`mjx_starts.timing.median_seconds`, with updates active and the replay filled). The same program with 1
+(`mjx_starts.experiments.timing.median_seconds`, with updates active and the replay filled). The same program with 1
 gradient step per iteration gives the rollout's share; the difference is the gradient steps' cost.
 Reported: env steps/s and gradient steps/s for the whole machine and per seed.
 

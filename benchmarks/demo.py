@@ -6,7 +6,7 @@
 Each run is its own process, `python train.py [--config C] seed=S name=demo_S --no-progress`, run one
 at a time and timed end to end (the "command" column: process start, imports, compile, training,
 the table and curves.png); "training" is train.py's own `done in` figure (compiled chunks, compile
-included). Per run and arm it prints, from the run's metrics.jsonl (`mjx_starts.summary`): final
+included). Per run and arm it prints, from the run's metrics.jsonl (`mjx_starts.experiments.summary`): final
 success (mean over the run's seeds), seeds at >= 90 % at the end, and per seed the steps to the first
 successful evaluation. `--random N` first measures how often N episodes of the Gaussian head's initial policy (a
 clipped unit normal) and of uniform actions are ever at the goal and end there, from the env's starts.

@@ -16,7 +16,7 @@ state).
     python benchmarks/env_speed.py --rates --envs mypkg.tasks:make_task    # your own env (`make_env`)
 
 Time per call of ``--steps`` steps: the median of ``--repeats`` calls after a warm-up call that
-compiles (``mjx_starts.timing.median_seconds``).
+compiles (``mjx_starts.experiments.timing.median_seconds``).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ Both arms are `configs/paper/fig3_thrower_ppo_{baseline,episodic}.yaml` (80 envs
 iteration, one iteration and one evaluation per chunk) at `--seeds` seeds vmapped, on one device. Each is
 first trained `--warmup` chunks, so that the episodic buffer is filled and the envs' episodes are out of
 step (buffered starts run T - t steps), as in a run; then `jax.jit(jax.vmap(chunk))` of that state is
-timed (`mjx_starts.timing.median_seconds`, compile excluded).
+timed (`mjx_starts.experiments.timing.median_seconds`, compile excluded).
 
 Components, each the 25-step rollout of one chunk (`rollout.collect` of the episodic arm's restarter,
 random actions, from the warmed-up state) with one part of the episodic buffer's work taken out:

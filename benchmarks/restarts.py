@@ -2,7 +2,7 @@
 (auto-reset from the start pools), without and with a full flat prioritized start buffer at the ratio
 nearest 0.1 that the env count realises (6 of 64 slots) and horizon 10 (buffer slots restart every 10 steps).
 Each is the median of `--repeats` calls of one `jit(lax.scan)` of `--steps` steps after a warm-up
-(`mjx_starts.timing.median_seconds`).
+(`mjx_starts.experiments.timing.median_seconds`).
 
   python benchmarks/restarts.py [--env fetch_reach] [--envs 64] [--steps 200] [--repeats 5]
 """

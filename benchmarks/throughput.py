@@ -6,7 +6,7 @@
   (d) `brax.training` PPO (with a shim for the removed `jax.device_put_replicated`).
 For b, c, d: training steps/s with evaluation excluded, and the wall-clock of a whole run of
 `--steps` steps with 3 evaluations, compile included. Prints the ratios b/d, c/b, b/a, wall(b)/wall(d).
-Steps/s of a and b, c: the median of `--repeats` calls after a warm-up (`mjx_starts.timing`), of 1000
+Steps/s of a and b, c: the median of `--repeats` calls after a warm-up (`mjx_starts.experiments.timing`), of 1000
 random steps (a) or of one chunk's iterations without its evaluation (b, c); d: Brax's own
 `training/sps` of its training epochs after the first (which compiles), their median.
 

@@ -1,4 +1,4 @@
-"""The end-of-run table (mjx_starts.summary) on synthetic metrics: exact values."""
+"""The end-of-run table (mjx_starts.experiments.summary) on synthetic metrics: exact values."""
 
 from mjx_starts.experiments import summary
 

@@ -116,6 +116,20 @@ TASKS = {
     )
     for setting in ("point_mass_far_d40", "point_mass_far_d50")
   },
+  # The hard PointMazes (docs/baseline.md, the strongest-baseline table): the demo's PPO at the maze's episode
+  # length, at the dial's maze budget and evaluation interval (every 19,200 steps: `benchmarks/dial.py`'s
+  # point_maze base); the buffer the flat uniform one with its horizon half the episode, as dial.py's.
+  **{
+    f"ppo_point_maze_{maze}_hard": (
+      "ppo",
+      f"point_maze_{maze}_hard",
+      dict(DEMO_PPO, episode_length=length),
+      steps,
+      steps // 19_200 + 1,
+      restarts.Config(buffer="flat", ratio=0.4, horizon=length // 2, capacity=4096, store_every=4),
+    )
+    for maze, length, steps in (("umaze", 300, 384_000), ("medium", 600, 384_000))
+  },
   "ppo_thrower": (
     "ppo",
     "thrower",

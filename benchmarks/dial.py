@@ -63,7 +63,12 @@ BUDGET = {"ppo": 400_000, "ddpg": 80_000}
 SEEDS = 6  # even: the sweep splits over a 2-core CPU's two host devices
 FIRST_SEED = 3000  # seeds not used for tuning anything (the DDPG was tuned on 1000-1009)
 
-# The agents' base configs per env family (a key of envs.DIAL), with what the dial changes in them.
+# The settings dial.py runs: the dial's (envs.DIAL) and, by name only (not in the default sweep), the hard
+# PointMazes of the strongest-baseline table (docs/baseline.md, issue 39), which are not a dial of one env.
+SETTINGS = {**envs.DIAL, "point_maze": {"point_maze_umaze_hard": {}, "point_maze_medium_hard": {}}}
+SETTING_NAMES = tuple(name for settings in SETTINGS.values() for name in settings)
+
+# The agents' base configs per env family (a key of SETTINGS), with what the dial changes in them.
 BASES = {
   "fetch_reach": {
     "ppo": ("configs/paper/fig2_fetch_reach_ppo_baseline.yaml", ("ppo.deterministic_eval=true",)),
@@ -73,9 +78,28 @@ BASES = {
     "ppo": ("configs/default.yaml", ("eval={every: 9600, episodes: 16}",)),
     "ddpg": ("configs/paper/fig2_fetch_reach_ddpg_baseline.yaml", ()),
   },
+  # The PointMazes: the same agents (the demo's PPO, Figure 2's DDPG with TD3's changes), their
+  # hyperparameters unchanged but for what the task forces: rewards of 0 and 1 (the critic's target clip
+  # reads them), and evaluations of 16 whole episodes (300 / 600 steps) every 19,200 steps (PPO: 10
+  # updates of 1,920) or 10,000 (DDPG), as more frequent ones of such long episodes would cost more than
+  # training.
+  "point_maze": {
+    "ppo": ("configs/default.yaml", ("eval={every: 19200, episodes: 16}",)),
+    "ddpg": (
+      "configs/paper/fig2_fetch_reach_ddpg_baseline.yaml",
+      ("eval={every: 10000, episodes: 16}", "ddpg.reward_range=[0, 1]"),
+    ),
+  },
+}
+# What a buffer arm changes per family: the flat buffer's horizon is half the episode, as on the demo
+# (25 of 50 steps), so a buffered start may run 150 of the UMaze's 300 steps (300 of the Medium's 600).
+BUFFER_OVERRIDES = {
+  "point_maze": {"point_maze_umaze_hard": ("starts.horizon=150",), "point_maze_medium_hard": ("starts.horizon=300",)},
 }
 EPISODIC = "starts={buffer: episodic, num_main: 100, num_sub: 10, start_after: 10000}"
 FLAT_TD = "starts={buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}"
+# The learnability rule (docs/rules.md) with its defaults, storing as the flat buffer does
+LEARNABILITY = "starts={buffer: learnability, horizon: 25, capacity: 4096, store_every: 4}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,26 +115,31 @@ ARMS = (
   Arm("ppo_baseline", "ppo", "PPO baseline", ("starts={buffer: none}", "ratios=null"), 0.0),
   Arm("ppo_episodic_40", "ppo", "PPO episodic 40 %", (EPISODIC, "ratios=[0.4]"), 0.4),
   Arm("ppo_flat_td_40", "ppo", "PPO flat TD 40 %", (FLAT_TD, "ratios=[0.4]"), 0.4),
+  Arm("ppo_learnability_40", "ppo", "PPO learnability 40 %", (LEARNABILITY, "ratios=[0.4]"), 0.4),
   Arm("ddpg_baseline", "ddpg", "DDPG baseline", ("starts={buffer: none}", "ratios=null"), 0.0),
   Arm("ddpg_episodic_60", "ddpg", "DDPG episodic 60 %", (EPISODIC, "ratios=[0.6]"), 0.6),
 )
 ARM = {a.name: a for a in ARMS}
+# The dial's own five arms (the default sweep and the README's columns); the learnability arm is run by name
+DIAL_ARMS = ("ppo_baseline", "ppo_episodic_40", "ppo_flat_td_40", "ddpg_baseline", "ddpg_episodic_60")
 
 
 def family(setting: str) -> str:
-  """The base env (a key of `envs.DIAL`) that `setting` belongs to."""
-  for base, settings in envs.DIAL.items():
+  """The base env (a key of `SETTINGS`) that `setting` belongs to."""
+  for base, settings in SETTINGS.items():
     if setting in settings:
       return base
-  raise ValueError(f"setting: got {setting!r}; allowed: {', '.join(envs.DIAL_NAMES)}")
+  raise ValueError(f"setting: got {setting!r}; allowed: {', '.join(SETTING_NAMES)}")
 
 
 def arm_config(setting: str, arm: Arm, budget: int, seeds: int, first_seed: int, checkpoint_every: int):
   """The run config of `arm` at `setting`: its agent's base config with the arm's start buffer."""
   path, base_overrides = BASES[family(setting)][arm.agent]
+  buffer_overrides = BUFFER_OVERRIDES.get(family(setting), {}).get(setting, ()) if arm.ratio > 0 else ()
   overrides = (
     *base_overrides,
     *arm.overrides,
+    *buffer_overrides,
     f"name={arm.name}",
     f"env={setting}",
     f"total_steps={budget}",
@@ -202,7 +231,7 @@ def table(results: dict, rates: dict) -> str:
 
 
 def order(setting: str) -> int:
-  return envs.DIAL_NAMES.index(setting)
+  return SETTING_NAMES.index(setting)
 
 
 # --- running ----------------------------------------------------------------------------------------
@@ -299,7 +328,7 @@ def touch_rates(out: str, settings: list, episodes: int) -> dict:
 def collect(out: str) -> dict:
   """{setting: {arm: record}} of every finished arm under `out`."""
   results = {}
-  for setting in envs.DIAL_NAMES:
+  for setting in SETTING_NAMES:
     for arm in ARMS:
       record = _read_json(os.path.join(out, setting, f"{arm.name}.json"))
       if record:
@@ -317,13 +346,14 @@ def _read_json(path: str) -> dict:
 def summary(results: dict, rates: dict) -> str:
   """The README's table: one row per setting, each buffer arm's gain and seeds learned beside its baseline."""
   g = gains(results)
+  shown = [a for a in ARMS if a.name in DIAL_ARMS or any(a.name in arms for arms in results.values())]
   head = ["setting", "random touch rate"]
-  head += [arm.label + (" (seeds at 90 %, steps)" if arm.ratio == 0 else " (gain, seeds learned)") for arm in ARMS]
+  head += [arm.label + (" (seeds at 90 %, steps)" if arm.ratio == 0 else " (gain, seeds learned)") for arm in shown]
   lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
   for setting in sorted(results, key=order):
     rate = rates.get(setting, {}).get("random", {}).get("touch")
     cells = [setting, "–" if rate is None else f"{rate:.2%}"]
-    for arm in ARMS:
+    for arm in shown:
       r = results[setting].get(arm.name)
       if r is None:
         cells.append("–")
@@ -364,12 +394,12 @@ def draw(results: dict, rates: dict, path: str) -> None:
 
   g = gains(results)
   fig, (ax_gain, ax_seeds) = plt.subplots(1, 2, figsize=(11, 5.2))
-  markers = {"fetch_reach": "o", "point_mass_far": "s"}
-  for base in envs.DIAL:
+  markers = {"fetch_reach": "o", "point_mass_far": "s", "point_maze": "D"}
+  for base in SETTINGS:
     for i, arm in enumerate(a for a in ARMS if a.ratio > 0):
       settings = [
         s
-        for s in envs.DIAL[base]
+        for s in SETTINGS[base]
         if arm.name in g.get(s, {}) and rates.get(s, {}).get("random", {}).get("touch", 0) > 0
       ]
       pts = [(rates[s]["random"]["touch"], g[s][arm.name]) for s in settings]
@@ -446,8 +476,8 @@ def estimate(results: dict, seeds: int, budget: dict) -> tuple[float, int]:
       per_chunk = r["stats"]["last_step"] / r["num_chunks"]  # training steps per chunk
       per.setdefault((family(setting), name), []).append((first, rest, per_chunk, r["devices"]))
   total, costed = 0.0, 0
-  for base, settings in envs.DIAL.items():
-    for arm in ARMS:
+  for base, settings in envs.DIAL.items():  # the dial's settings and arms only, as the default sweep
+    for arm in (ARM[a] for a in DIAL_ARMS):
       known = per.get((base, arm.name))
       if not known:
         continue
@@ -474,7 +504,7 @@ def parse_budget(text: str) -> dict:
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--settings", default="dial", help="comma-separated settings of envs.DIAL (default: all)")
-  p.add_argument("--arms", default=",".join(ARM), help="comma-separated arms (default: all five)")
+  p.add_argument("--arms", default=",".join(DIAL_ARMS), help=f"comma-separated arms of {', '.join(ARM)} (default: the dial's five)")
   p.add_argument("--budget", default=None, help="training steps per run: N, or ppo=N,ddpg=M")
   p.add_argument("--seeds", type=int, default=None, help=f"seeds per arm (default {SEEDS})")
   p.add_argument("--first-seed", type=int, default=FIRST_SEED)
@@ -491,7 +521,7 @@ def main(argv=None) -> int:
   else:
     settings, defaults = None, {"budget": BUDGET, "seeds": SEEDS, "out": "runs/dial", "rate_episodes": None}
   if settings is None:
-    settings = list(envs.DIAL_NAMES) if args.settings == "dial" else args.settings.split(",")
+    settings = list(envs.DIAL_NAMES) if args.settings == "dial" else args.settings.split(",")  # or SETTING_NAMES
   budget = parse_budget(args.budget) if args.budget else defaults["budget"]
   seeds = args.seeds or defaults["seeds"]
   out = args.out or defaults["out"]
@@ -514,7 +544,7 @@ def main(argv=None) -> int:
   results = report(out, rates)
   if results:
     est, costed = estimate(results, SEEDS, BUDGET)
-    pairs = len(envs.DIAL) * len(ARMS)
+    pairs = len(envs.DIAL) * len(DIAL_ARMS)
     print(
       f"estimate for the whole dial ({SEEDS} seeds, budget {BUDGET}) on this machine: {est / 3600:.1f} h "
       f"({costed} of its {pairs} (env, arm) pairs costed from their runs here; the others not at all)"

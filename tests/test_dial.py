@@ -230,3 +230,30 @@ def test_smoke_run_writes_the_table_and_resumes(tmp_path):
   assert again.returncode == 0, again.stderr[-3000:]
   assert again.stdout.count("done, skipped") == 2
   assert "| point_mass_far_d22 | " in (tmp_path / "dial.md").read_text()
+
+
+def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dial_alone(dial):
+  """The hard PointMazes are dial.py settings outside envs.DIAL: the default sweep and the README's five
+  columns stay the dial's; their arms keep the agents' hyperparameters but for the rewards of 0 and 1
+  (DDPG's target clip), the evaluation interval, and the flat buffer's horizon of half the episode."""
+  assert set(dial.SETTINGS["point_maze"]) <= set(envs.MAZE_NAMES) and not set(dial.SETTINGS["point_maze"]) & set(
+    envs.DIAL_NAMES
+  )
+  assert dial.family("point_maze_medium_hard") == "point_maze"
+  assert dial.DIAL_ARMS == tuple(a for a in dial.ARM if a != "ppo_learnability_40")
+  from envs import maze as maze_lib
+
+  for maze, horizon in (("point_maze_umaze_hard", 150), ("point_maze_medium_hard", 300)):
+    base = dial.arm_config(maze, dial.ARM["ppo_baseline"], 384_000, 6, 7000, 10)
+    assert (base.env, base.starts.buffer, base.ratios, base.eval.every, base.eval.episodes) == (maze, "none", None, 19200, 16)
+    assert (base.ppo.distribution, base.ppo.entropy_coef, base.ppo.num_envs) == ("tanh_normal", 0.05, 30)
+    assert maze_lib.EPISODE_LENGTH[maze.split("_")[2]] == 2 * horizon
+    flat = dial.arm_config(maze, dial.ARM["ppo_flat_td_40"], 384_000, 6, 7000, 10)
+    assert (flat.starts.buffer, flat.starts.prioritized, flat.starts.horizon, flat.ratios) == ("flat", True, horizon, (0.4,))
+    learn = dial.arm_config(maze, dial.ARM["ppo_learnability_40"], 384_000, 6, 7000, 10)
+    assert (learn.starts.buffer, learn.starts.horizon, learn.starts.capacity) == ("learnability", horizon, 4096)
+    td3 = dial.arm_config(maze, dial.ARM["ddpg_baseline"], 100_000, 6, 7000, 10)
+    assert td3.ddpg.reward_range == (0, 1) and td3.ddpg.clip_target == "reward_range" and td3.ddpg.twin_critics
+    assert (td3.eval.every, td3.starts.horizon) == (10000, None)
+  # the dial's own settings keep the demo's horizon of 25
+  assert dial.arm_config("point_mass_far_d40", dial.ARM["ppo_flat_td_40"], 40_000, 6, 3000, 10).starts.horizon == 25

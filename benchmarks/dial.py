@@ -18,6 +18,10 @@ steps), the flat one the demo's (horizon 25, 4,096 states, every 4th visited sta
 Every arm evaluates greedily (PPO: the mean action; Figure 2's PPO configs sample, so the dial sets
 ``ppo.deterministic_eval: true``), from the original starts only.
 
+By name only, not in the default sweep: the hard PointMazes of the strongest-baseline table
+(`--settings point_maze_umaze_hard`, `point_maze_medium_hard`: `SETTINGS`, docs/baseline.md) and a sixth
+arm, PPO with the learnability rule (`--arms ppo_learnability_40`, docs/rules.md).
+
 Per arm it reports steps to 90 % greedy success (each seed's first evaluation at >= 90 %, a seed that
 never gets there counted at its last evaluation: a censored mean, ± standard error), the seeds reaching
 90 %, and the AUC (each seed's mean success over its evaluations), from `mjx_starts.reproduce.summarize`;

@@ -10,9 +10,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import tiny
 
 import envs
-import tiny
 from mjx_starts import config, ddpg, flat_buffer, origin_replay
 from mjx_starts.origin_replay import ORIGIN_FIELD
 
@@ -20,7 +20,10 @@ from mjx_starts.origin_replay import ORIGIN_FIELD
 def _items(origins, first=0):
   """Transitions whose `obs` is their write index (first, first + 1, ...) and whose origin is `origins` [B]."""
   b = len(origins)
-  return {"obs": jnp.arange(first, first + b, dtype=jnp.float32)[:, None], ORIGIN_FIELD: jnp.asarray(origins, jnp.float32)}
+  return {
+    "obs": jnp.arange(first, first + b, dtype=jnp.float32)[:, None],
+    ORIGIN_FIELD: jnp.asarray(origins, jnp.float32),
+  }
 
 
 _add = jax.jit(origin_replay.origin_add, static_argnames="capacity")
@@ -144,7 +147,7 @@ def test_options_and_items_are_checked():
 
 @pytest.mark.parametrize("value", ["1.5", "-0.1", ".nan"])
 def test_config_names_the_field_and_its_range(value):
-  with pytest.raises(config.ConfigError, match=rf"^ddpg.origin_share: got .*; allowed: a number in \[0, 1\]"):
+  with pytest.raises(config.ConfigError, match=r"^ddpg.origin_share: got .*; allowed: a number in \[0, 1\]"):
     config.load(None, tiny.DDPG_SMALL + (f"ddpg.origin_share={value}",))
   assert config.load(None, tiny.DDPG_SMALL).ddpg.origin_share == 0.0  # the default: the uniform replay
 
@@ -157,7 +160,9 @@ def _train(overrides, seeds=(0, 1)):
 
 
 @pytest.mark.slow  # compiles four short DDPG runs
-@pytest.mark.parametrize("overrides", [tiny.DDPG_SMALL, tiny.DDPG_EPISODIC + ("starts.ratio=0",)], ids=["none", "episodic_ratio0"])
+@pytest.mark.parametrize(
+  "overrides", [tiny.DDPG_SMALL, tiny.DDPG_EPISODIC + ("starts.ratio=0",)], ids=["none", "episodic_ratio0"]
+)
 def test_ddpg_at_ratio_0_is_todays_agent_bit_for_bit(overrides):
   """No buffered start, so every transition is an original-start one: with origin_share 0.5 the agent draws
   the uniform replay's batches (origin_share 0, the agent the pins guard), so every metric of every chunk

@@ -41,6 +41,8 @@ RULES = {
   "flat_td": (),
   "flat_uniform": ("starts.prioritized=false",),
   "learnability": ("starts.buffer=learnability", "starts.prioritized=false"),
+  # ranked at every step, as under Brax's trainers (and as the rule ran before 2026-12-22's per-rollout default)
+  "learnability_step": ("starts.buffer=learnability", "starts.prioritized=false", "starts.learn_rescore=step"),
   "novelty": ("starts.buffer=novelty", "starts.prioritized=false"),
   "flat_td_gate": ("starts.ratio_gate=success",),
   "learnability_gate": ("starts.buffer=learnability", "starts.prioritized=false", "starts.ratio_gate=success"),

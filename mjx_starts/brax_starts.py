@@ -55,6 +55,8 @@ installs a replacement that places one copy per device (`envs.brax_compat`).
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State, Wrapper
@@ -116,6 +118,8 @@ class StartsWrapper(Wrapper):
   ):
     check(cfg, originals)
     super().__init__(env)
+    # Brax's trainers feed no rollout: the learnability rule ranks its draw at every step (rules/learnability.py)
+    cfg = dataclasses.replace(cfg, learn_rescore="step")
     self.cfg, self.T, self.originals, self.refuse_late_reset = cfg, int(episode_length), originals, refuse_late_reset
     raw = jax.eval_shape(self.unwrapped.reset, jax.random.PRNGKey(0))
     self._raw_info, self._raw_metrics = tuple(raw.info), tuple(raw.metrics)

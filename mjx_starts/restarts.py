@@ -62,6 +62,7 @@ from mjx_starts.rules import success_gate
 BUFFERS = rules.RULES  # the start rules by their config name: a live mapping, so a registered rule is allowed
 MODES = ("slots", "episodes")
 GATES = ("none", "success")
+RESCORES = ("rollout", "step")  # the learnability rule's ranking: per rollout or per step (rules/learnability.py)
 
 
 def buffered_slots(ratio: float, num_envs: int, envs_key: str = "num_envs", mode_key: str = "mode") -> int:
@@ -134,6 +135,11 @@ class Config:
   )
   learn_temperature: float = schema.field(0.3, low=1e-3, doc="learnability: rank weight rank^(-1/temperature)")
   learn_staleness: float = schema.field(0.1, low=0.0, high=1.0, doc="learnability: share of draws by staleness")
+  learn_rescore: str = schema.field(
+    "rollout",
+    choices=RESCORES,
+    doc="learnability: when the draw is re-ranked: at each rollout's store, or at every step (under Brax: always)",
+  )
   # novelty rule (rules/novelty.py)
   novelty_cell: float = schema.field(0.1, low=1e-6, doc="novelty: side of a cell, in qpos units")
   novelty_dims: int = schema.field(2, low=1, high=6, doc="novelty: the first qpos coordinates cells are made of")

@@ -67,7 +67,9 @@ def test_learnability_counts_every_buffered_episode_under_brax_wrap_env_fn():
 
 def test_learnability_never_draws_a_slot_that_is_always_solved():
   rule = restarts.make(
-    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3), envs.make("point_mass"), 4
+    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3, learn_rescore="step"),
+    envs.make("point_mass"),
+    4,
   ).rule
   buf = rule.init_buffer({"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)})
   buf = rule.store(buf, {"snap": {"x": jnp.arange(16.0).reshape(8, 2)}, "t": jnp.zeros(8, jnp.int32)})
@@ -81,6 +83,31 @@ def test_learnability_never_draws_a_slot_that_is_always_solved():
   np.testing.assert_allclose(np.asarray(rule.probabilities(buf)), w / w.sum(), rtol=1e-5)
   sd = np.sqrt(3200 * w / w.sum() * (1 - w / w.sum()))
   assert (np.abs(counts - 3200 * w / w.sum()) <= 4 * sd + 1).all(), counts
+
+
+def test_learnability_per_rollout_draws_by_the_ranks_of_the_last_write():
+  """With ``learn_rescore: rollout`` (the default) the draw's probabilities are those of the buffer at its
+  last write: counts that change after it (episodes ending within a rollout) move the draw only at the
+  next write, which ranks them exactly as the per-step rule would."""
+  rule = restarts.make(
+    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3), envs.make("point_mass"), 4
+  ).rule
+  buf = rule.init_buffer({"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)})
+  write = {"snap": {"x": jnp.arange(8.0).reshape(4, 2)}, "t": jnp.zeros(4, jnp.int32)}
+  buf = rule.store(buf, write)
+  np.testing.assert_array_equal(np.asarray(buf["probs"]), [0.25] * 4 + [0.0] * 4)  # 4 stored, untried
+  buf = {**buf, "tries": jnp.array([3.0, 3, 3, 0, 0, 0, 0, 0]), "wins": jnp.array([3.0, 0, 1, 0, 0, 0, 0, 0])}
+  draws = np.asarray(jax.vmap(lambda k: rule.sample(buf, k, 64)[3].index)(jax.random.split(jax.random.PRNGKey(0), 8)))
+  assert set(np.unique(draws)) == {0, 1, 2, 3}  # still the last write's draw: slots 0 and 1 not yet dropped
+  buf = rule.store(buf, write)  # slots 4-7: the next write ranks the counts
+  np.testing.assert_array_equal(np.asarray(buf["probs"]), np.asarray(rule.probabilities(buf)))
+  draws = np.asarray(jax.vmap(lambda k: rule.sample(buf, k, 64)[3].index)(jax.random.split(jax.random.PRNGKey(1), 8)))
+  assert not {0, 1} & set(np.unique(draws))  # always and never solved: dropped now
+
+
+def test_learnability_under_brax_ranks_at_every_step():
+  wrapped = _learn_wrapped(capacity=64)
+  assert restarts.Config().learn_rescore == "rollout" and not wrapped.restarter(4).rule.per_rollout
 
 
 # --- the success gate -------------------------------------------------------------------------------

@@ -18,6 +18,15 @@ It reads only what the env reports, no TD error, so it runs the same under our a
 trainers (`brax_starts.wrap_env_fn`), which give the env none. States are stored as the flat rule stores
 them: every `store_every`-th visited state, from the agent's rollout or (under Brax) at each step.
 A try counts only while its slot still holds the state the episode began at (`flat_buffer.current`).
+
+**When the draw is re-ranked** (`learn_rescore`): ranking sorts all `capacity` scores, ~1.5 ms a step for
+4,096 slots and 2 seeds on a 2-core CPU, about a third of the demo's training step, where draws happen at
+every step. With ``rollout`` (the default) the probabilities are computed once per write of the buffer,
+which our agents make once per rollout (`feed`), and kept in the buffer state (``probs``); the episodes
+that end within a rollout count from the next one. Starts already wait in the restarter's pools for up to
+``pool_size / refresh`` steps, so the draw was never fresher than that. With ``step`` the draw is ranked
+from the counts of that very step, as the rule was first written. Brax's trainers feed no rollout (the
+wrapper stores a state at every step), so under `brax_starts.wrap_env_fn` the rule always runs ``step``.
 """
 
 from __future__ import annotations
@@ -37,7 +46,18 @@ class LearnabilityStarts(ScoredStarts):
       "wins": jnp.zeros(c, jnp.float32),
       "stamp": jnp.zeros(c, jnp.int32),  # `clock` at the slot's last update (written or tried)
       "clock": jnp.zeros((), jnp.int32),  # record steps so far
+      **({"probs": jnp.zeros(c, jnp.float32)} if self.per_rollout else {}),  # the draw, as of the last write
     }
+
+  @property
+  def per_rollout(self) -> bool:
+    return self.cfg.learn_rescore == "rollout"
+
+  def stored(self, buf):
+    return {**buf, "probs": self.probabilities(buf)} if self.per_rollout else buf
+
+  def draw_probabilities(self, buf):
+    return buf["probs"] if self.per_rollout else self.probabilities(buf)
 
   def written(self, buf, slots, items, skip):
     """The slots written start with no tries."""

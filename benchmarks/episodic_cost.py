@@ -3,6 +3,7 @@ against the baseline arm's, as a ratio in one process, and the episodic overhead
 
     python benchmarks/episodic_cost.py [--seeds 4] [--warmup 4] [--repeats 5]
     python benchmarks/episodic_cost.py --isolated [--seeds 4] [--done-rate 0.08]
+    python benchmarks/episodic_cost.py --hlo [--hlo-seeds 4,8,16] [--hlo-chunk --seeds 4]
 
 Both arms are `configs/paper/fig3_thrower_ppo_{baseline,episodic}.yaml` (80 envs x 25 steps per
 iteration, one iteration and one evaluation per chunk) at `--seeds` seeds vmapped, on one device. Each is
@@ -25,6 +26,16 @@ of `add_trajectories` (a batch of 80 Thrower trajectories of random content, eac
 probability `--done-rate`, into a buffer first filled with such trajectories), of `sample` (`refresh`
 = 10 starts) and of both, each in one `jit(vmap(lax.scan))` over `--seeds` buffers. It runs in a few
 seconds, so it can time another checkout's buffers (`PYTHONPATH=<checkout>`).
+
+`--hlo` times nothing: it compiles and reads XLA's optimized program, device-independent evidence of what
+a GPU pays for (a chunk there is bound by memory traffic and kernel launches, not flops). For the buffer's
+calls alone (`--isolated`'s program: 25 rounds of add + sample) at each of `--hlo-seeds`, and with
+`--hlo-chunk` for both arms' chunks at `--seeds` (jitted as the runner does, state donated; the episodic
+chunk compiles for ~8 min on a 2-core CPU), it prints `compiled.cost_analysis()` (flops, bytes accessed;
+XLA counts a while loop's body once), `memory_analysis()` (argument and temp bytes) and a census of the
+optimized HLO: while loops, sorts, and the bytes of the copies and selects of store-sized arrays (leaves
+[seeds, M, 1+S, T, ...]) by the loops they run in ("25" a loop of 25 trips, "dyn" a data-dependent one).
+A store-sized copy or select inside the per-step loop is a pass over the whole store at every env step.
 """
 
 from mjx_starts import runtime
@@ -32,12 +43,18 @@ from mjx_starts import runtime
 runtime.configure()
 
 import argparse
+import collections
 import functools
+import math
 import os
 import platform
+import re
+import time
+from typing import Optional
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import envs
 from mjx_starts import ppo, reproduce, restarts, rollout, timing
@@ -100,13 +117,15 @@ def rollout_fn(restarter, length: int, action_size: int):
   return jax.jit(jax.vmap(run))
 
 
-def isolated(seeds: int, done_rate: float, repeats: int) -> None:
-  """The buffer's calls alone at Figure 3's shapes (see the module docstring)."""
+def isolated_program(seeds: int, mode: str, done_rate: float = 0.08):
+  """(fn, args): `--isolated`'s program of one `mode` ("add", "sample" or "add + sample") at `seeds`
+  seeds, jitted (buffers donated), and the shapes of its arguments (`jax.ShapeDtypeStruct`s)."""
   from mjx_starts import buffers
 
   cfg = reproduce.load_config("fig3_thrower_ppo_episodic", (f"num_seeds={seeds}",))
   env, n, steps = envs.make(cfg.env), cfg.ppo.num_envs, cfg.ppo.unroll_length
-  restarter, buffer = restarts.make(cfg.starts, env, n)
+  restarter = restarts.make(cfg.starts, env, n)
+  buffer = restarter.buffer
   example = restarter.example_item()
   T = restarter.T
 
@@ -130,29 +149,131 @@ def isolated(seeds: int, done_rate: float, repeats: int) -> None:
     buf = jax.lax.scan(add, buffer.init(example), jax.random.split(key, 8))[0]
     return buf, random_trajs(jax.random.fold_in(key, 1))
 
+  def run(buf, trajs, key):
+    def body(carry, k):
+      buf, acc = carry
+      if mode != "sample":
+        buf = buffer.add_trajectories(buf, dict(trajs, valid=jax.random.uniform(k, (n,)) < done_rate))
+      if mode != "add":
+        items, _, _ = buffer.sample(buf, k, restarter.refresh)
+        acc = acc + jax.tree.leaves(items)[0].sum()
+      return (buf, acc), None
+
+    return jax.lax.scan(body, (buf, 0.0), jax.random.split(key, steps))[0]
+
+  keys = jax.ShapeDtypeStruct((seeds, 2), jnp.uint32)
+  bufs, trajs = jax.eval_shape(jax.vmap(fill), keys)
+  program = jax.jit(jax.vmap(run), donate_argnums=0)
+  program.fill = jax.jit(jax.vmap(fill))
+  return program, (bufs, trajs, keys)
+
+
+def isolated(seeds: int, done_rate: float, repeats: int) -> None:
+  """The buffer's calls alone at Figure 3's shapes (see the module docstring)."""
+  from mjx_starts import buffers
+
+  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", (f"num_seeds={seeds}",))
+  n, T = cfg.ppo.num_envs, envs.make(cfg.env).episode_length
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
-  bufs, trajs = jax.jit(jax.vmap(fill))(keys)
-
-  def scan(mode):
-    def run(buf, trajs, key):
-      def body(carry, k):
-        buf, acc = carry
-        if mode != "sample":
-          buf = buffer.add_trajectories(buf, dict(trajs, valid=jax.random.uniform(k, (n,)) < done_rate))
-        if mode != "add":
-          items, _, _ = buffer.sample(buf, k, restarter.refresh)
-          acc = acc + jax.tree.leaves(items)[0].sum()
-        return (buf, acc), None
-
-      return jax.lax.scan(body, (buf, 0.0), jax.random.split(key, steps))[0]
-
-    return jax.jit(jax.vmap(run))
-
   print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}; buffers from {buffers.__file__}")
-  print(f"{steps} calls at {seeds} seeds x {n} trajectories of T = {T}, done rate {done_rate}; median of {repeats}")
+  print(f"{cfg.ppo.unroll_length} calls at {seeds} seeds x {n} trajectories of T = {T}, done rate {done_rate}; median of {repeats}")
   for mode in ("add", "sample", "add + sample"):
-    t = timing.median_seconds(scan(mode), lambda: (bufs, trajs, keys), repeats)
+    program, _ = isolated_program(seeds, mode, done_rate)
+    bufs, trajs = program.fill(keys)
+    copy = lambda: (jax.tree.map(jnp.copy, bufs), trajs, keys)  # the program donates its buffers
+    t = timing.median_seconds(program, copy, repeats)
     print(f"  {mode:<14} {t * 1e3:9.1f} ms")
+
+
+_COMPUTATION = re.compile(r"^(ENTRY )?%?([\w.\-]+) .*\{\s*$")
+_INSTRUCTION = re.compile(r"^\s*(?:ROOT )?%?[\w.\-]+ = (.+?) ([a-z][a-z0-9\-]*)\((.*)$")
+_ARRAY = re.compile(r"(pred|[suf](?:8|16|32|64)|bf16)\[([0-9,]*)\]")
+_CALLEE = re.compile(r"(?:body|condition|calls|to_apply|true_computation|false_computation)=%?([\w.\-]+)")
+_BRANCHES = re.compile(r"branch_computations=\{([^}]*)\}")
+_TRIPS = re.compile(r'"known_trip_count":\{"n":"(\d+)"')
+_BYTES = {"pred": 1, "s8": 1, "u8": 1, "s16": 2, "u16": 2, "f16": 2, "bf16": 2, "s64": 8, "u64": 8, "f64": 8}
+
+
+def hlo_census(text: str, is_store) -> dict:
+  """A census of an optimized HLO module's text (`compiled.as_text()`): ops by kind, and the bytes of
+  the copies and selects of arrays whose dims satisfy `is_store`, keyed by the trip counts of the while
+  loops they run in (outermost first; "dyn" where XLA knows none)."""
+  comps, entry, cur = {}, None, None
+  for line in text.splitlines():
+    if cur is None:
+      m = _COMPUTATION.match(line)
+      if m and "=" not in line.split("(")[0]:
+        cur = m.group(2)
+        comps[cur] = []
+        entry = cur if m.group(1) else entry
+    elif line.strip() == "}":
+      cur = None
+    else:
+      m = _INSTRUCTION.match(line)
+      if m:
+        comps[cur].append(m.groups())
+  loops, todo = {entry: ()}, [entry]
+  while todo:
+    c = todo.pop()
+    for shape, op, rest in comps[c]:
+      callees = _CALLEE.findall(rest) + [x.strip().lstrip("%") for b in _BRANCHES.findall(rest) for x in b.split(",")]
+      for callee in callees:
+        if callee in comps and callee not in loops:
+          trips = _TRIPS.search(rest)
+          inner = op == "while" and (f"body=%{callee}" in rest or f"body={callee}" in rest)
+          loops[callee] = loops[c] + ((trips.group(1) if trips else "dyn"),) if inner else loops[c]
+          todo.append(callee)
+  ops, store = collections.Counter(), collections.Counter()
+  for c, instructions in comps.items():
+    for shape, op, _ in instructions if c in loops else ():
+      ops[op] += 1
+      m = _ARRAY.match(shape.strip())
+      if m and op in ("copy", "select"):
+        dims = tuple(int(d) for d in m.group(2).split(",") if d)
+        if is_store(dims) and math.prod(dims):
+          store[(op, " > ".join(loops[c]) or "top")] += math.prod(dims) * _BYTES.get(m.group(1), 4)
+  return {"ops": ops, "store": store}
+
+
+def _report(name: str, compiled, seeds: int, slots: tuple) -> None:
+  cost = compiled.cost_analysis()
+  cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+  mem = compiled.memory_analysis()
+  m, w, T = slots
+  census = hlo_census(compiled.as_text(), lambda d: d[:4] == (seeds, m, w, T) or d[:3] == (seeds, m * w, T))
+  ops = census["ops"]
+  print(
+    f"  {name:<26} seeds {seeds:>3}: flops {cost.get('flops', 0) / 1e6:9.1f} M, bytes accessed "
+    f"{cost.get('bytes accessed', 0) / 1e6:9.1f} MB; arguments {mem.argument_size_in_bytes / 1e6:8.1f} MB, "
+    f"temp {mem.temp_size_in_bytes / 1e6:8.1f} MB; ops: while {ops['while']}, sort {ops['sort']}, "
+    f"scatter {ops['scatter']}, dynamic-update-slice {ops['dynamic-update-slice']}, copy {ops['copy']}"
+  )
+  for (op, where), n in sorted(census["store"].items()):
+    print(f"      store-sized {op:<6} in loops [{where}]: {n / 1e6:9.1f} MB")
+  if not census["store"]:
+    print("      store-sized copy/select: none")
+
+
+def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:
+  """Compile and read the programs (see the module docstring); nothing runs."""
+  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", ("num_seeds=1",))
+  s = cfg.starts
+  slots = (s.num_main, 1 + s.num_sub, envs.make(cfg.env).episode_length)
+  print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
+  print(f"store: {slots[0]} classes x {slots[1]} slots x T = {slots[2]} snapshots per seed")
+  for seeds in seed_counts:
+    fn, args = isolated_program(seeds, "add + sample")
+    _report("add + sample, 25 rounds", fn.lower(*args).compile(), seeds, slots)
+  if chunk_seeds:
+    for arm in ("baseline", "episodic"):
+      cfg = reproduce.load_config(f"fig3_thrower_ppo_{arm}", (f"num_seeds={chunk_seeds}",))
+      algo = ppo.make(cfg, envs.make(cfg.env))
+      keys = jnp.stack([jax.random.PRNGKey(i) for i in range(chunk_seeds)])
+      ts = jax.eval_shape(jax.vmap(algo.init), keys)
+      t0 = time.perf_counter()
+      compiled = jax.jit(jax.vmap(algo.chunk), donate_argnums=0).lower(ts).compile()
+      _report(f"chunk, {arm} arm", compiled, chunk_seeds, slots)
+      print(f"      (compiled in {time.perf_counter() - t0:.0f} s)")
 
 
 def main(argv=None) -> int:
@@ -163,18 +284,30 @@ def main(argv=None) -> int:
   ap.add_argument("--no-components", action="store_true", help="only the two chunks")
   ap.add_argument("--isolated", action="store_true", help="only the buffer's calls, alone (no training)")
   ap.add_argument("--done-rate", type=float, default=0.08, help="--isolated: share of the batch that ended")
+  ap.add_argument("--save", help="an .npz for the warm-up chunks' metrics and the states after them (compare checkouts)")
+  ap.add_argument("--hlo", action="store_true", help="only compile and read XLA's programs (cost, memory, op census)")
+  ap.add_argument("--hlo-seeds", default="4,8,16", help="--hlo: seed counts of the buffer's calls alone")
+  ap.add_argument("--hlo-chunk", action="store_true", help="--hlo: also both arms' chunks at --seeds (slow)")
   args = ap.parse_args(argv)
+  if args.hlo:
+    hlo([int(x) for x in args.hlo_seeds.split(",") if x], args.seeds if args.hlo_chunk else None)
+    return 0
   if args.isolated:
     isolated(args.seeds, args.done_rate, args.repeats)
     return 0
 
-  arms = {}
+  arms, saved = {}, {}
   for arm in ("baseline", "episodic"):
     cfg, env, algo, ts, chunk = build(arm, args.seeds)
-    for _ in range(args.warmup):
-      ts, _ = chunk(ts)
+    for i in range(args.warmup):
+      ts, metrics = chunk(ts)
+      saved.update({f"{arm}/chunk{i}/{k}": np.asarray(v) for k, v in metrics.items()})
     jax.block_until_ready(ts)
+    saved.update({f"{arm}/state{jax.tree_util.keystr(p)}": np.asarray(x) for p, x in jax.tree_util.tree_leaves_with_path(ts)})
     arms[arm] = (cfg, env, algo, ts, chunk)
+  if args.save:
+    np.savez_compressed(args.save, **saved)
+    print(f"saved the warm-up chunks' metrics and the states after them: {args.save} ({len(saved)} arrays)")
 
   times = {
     arm: timing.median_seconds(chunk, lambda ts=ts: (ts,), args.repeats) for arm, (_, _, _, ts, chunk) in arms.items()

@@ -342,9 +342,10 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
   num_written = jnp.sum(written.astype(jnp.int32))
   writers = jnp.argsort(~written, stable=True)  # [K] the written entries first, in entry order
   writers = jnp.concatenate([writers, jnp.zeros((-k) % w, writers.dtype)])
-  position = jnp.arange(max_len)
 
-  def one_pass(stored_states, j):
+  def one_pass(stored_states, inputs, j):
+    rows, states, order, dest, writers, num_written = inputs
+    position = jnp.arange(max_len)
     rank = j * w + jnp.arange(w, dtype=jnp.int32)
     e = jax.lax.dynamic_slice(writers, (j * w,), (w,))
     tgt = jnp.where(rank < num_written, dest[e], past_end + jnp.arange(w, dtype=jnp.int32))
@@ -360,11 +361,50 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
 
     return jax.tree.map(splice, stored_states, states)
 
-  first = one_pass(state.states, 0)
-  _, out["states"] = jax.lax.while_loop(
-    lambda c: c[0] * w < num_written, lambda c: (c[0] + 1, one_pass(c[1], c[0])), (jnp.int32(1), first)
-  )
+  inputs = ({"start": rows["start"], "parent": rows["parent"]}, states, order, dest, writers, num_written)
+  first = one_pass(state.states, inputs, jnp.int32(0))
+  out["states"] = _more_passes(0)(one_pass, first, inputs, w)
   return out
+
+
+@functools.lru_cache(maxsize=None)
+def _more_passes(batch_dims: int):
+  """``passes(one_pass, stored, inputs, w)``: the passes after the first, ``stored = one_pass(stored, j)``
+  for j = 1, 2, ... while ``j * w < num_written`` (``inputs[-1]``), over ``batch_dims`` leading batch axes
+  of every array (``one_pass`` is vmapped over them).
+
+  Under ``vmap`` a ``lax.while_loop`` whose condition is batched runs while any member's holds and
+  selects every member's carry between its old and new value after each round: here the carry is the
+  stored states, so each round would copy the whole store and select over it (XLA cannot scatter in
+  place into a buffer the select still reads). A pass past a member's own count writes nothing (all its
+  targets are out of range, dropped), so this function's batching rule runs the loop on the batch's
+  largest count with no select: the same values, and the store updated in place. Nested ``vmap``s
+  each add a batch axis (``_more_passes(batch_dims + 1)``)."""
+
+  def run(one_pass, stored, inputs, w):
+    step = one_pass
+    for _ in range(batch_dims):
+      step = jax.vmap(step, in_axes=(0, 0, None))
+    num_written = inputs[-1]
+    return jax.lax.while_loop(
+      lambda c: jnp.any(c[0] * w < num_written),
+      lambda c: (c[0] + 1, step(c[1], inputs, c[0])),
+      (jnp.int32(1), stored),
+    )[1]
+
+  def passes(one_pass, stored, inputs, w):
+    f = jax.custom_batching.custom_vmap(lambda stored, inputs: run(one_pass, stored, inputs, w))
+
+    @f.def_vmap
+    def rule(axis_size, in_batched, stored, inputs):
+      front = lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x))
+      stored, inputs = jax.tree.map(front, (stored, inputs), tuple(in_batched))
+      out = _more_passes(batch_dims + 1)(one_pass, stored, inputs, w)
+      return out, jax.tree.map(lambda _: True, out)
+
+    return f(stored, inputs)
+
+  return passes
 
 
 def episodic_add_trajectories(

@@ -4,6 +4,7 @@ against the baseline arm's, as a ratio in one process, and the episodic overhead
     python benchmarks/episodic_cost.py [--seeds 4] [--warmup 4] [--repeats 5]
     python benchmarks/episodic_cost.py --isolated [--seeds 4] [--done-rate 0.08]
     python benchmarks/episodic_cost.py --hlo [--hlo-seeds 4,8,16] [--hlo-chunk --seeds 4]
+    python benchmarks/episodic_cost.py --time-chunks [--seeds N] [--chunks 400] [--budget-s 150] [--json F]
 
 Both arms are `configs/paper/fig3_thrower_ppo_{baseline,episodic}.yaml` (80 envs x 25 steps per
 iteration, one iteration and one evaluation per chunk) at `--seeds` seeds vmapped, on one device. Each is
@@ -36,6 +37,12 @@ XLA counts a while loop's body once), `memory_analysis()` (argument and temp byt
 optimized HLO: while loops, sorts, and the bytes of the copies and selects of store-sized arrays (leaves
 [seeds, M, 1+S, T, ...]) by the loops they run in ("25" a loop of 25 trips, "dyn" a data-dependent one).
 A store-sized copy or select inside the per-step loop is a pass over the whole store at every env step.
+
+`--time-chunks` is the GPU check (`bash benchmarks/gpu/run.sh fig3-chunks`): each arm at its config's
+seed count (144 and 168; `--seeds N`: both at N) jitted as the runner does (vmapped, state donated),
+trained chunk after chunk from its start: `--warmup` chunks untimed (the first compiles), then chunks
+timed one by one (`timing.wall_seconds`) until `--chunks` or `--budget-s` seconds; per arm the median,
+10th and 90th percentile seconds per chunk, and the ratios episodic / baseline per chunk and per seed.
 """
 
 from mjx_starts import runtime
@@ -276,9 +283,53 @@ def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:
       print(f"      (compiled in {time.perf_counter() - t0:.0f} s)")
 
 
+def time_chunks(seeds: Optional[int], warmup: int, chunks: int, budget_s: float, json_path: Optional[str]) -> dict:
+  """Both arms' chunks timed one by one at Figure 3's size (see the module docstring)."""
+  import json
+
+  out = {"device": str(jax.devices()[0]), "backend": jax.default_backend(), "jax": jax.__version__, "arms": {}}
+  print(f"device: {out['device']}, jax {jax.__version__}; machine: {_cpu_name()}, {os.cpu_count()} cores")
+  for arm in ("baseline", "episodic"):
+    cfg = reproduce.load_config(f"fig3_thrower_ppo_{arm}", () if seeds is None else (f"num_seeds={seeds}",))
+    n = cfg.num_seeds
+    algo = ppo.make(cfg, envs.make(cfg.env))
+    ts = jax.jit(jax.vmap(algo.init))(jnp.stack([jax.random.PRNGKey(i) for i in range(n)]))
+    chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
+    first, (ts, _) = timing.wall_seconds(lambda: chunk(ts))
+    for _ in range(warmup - 1):
+      ts, _ = chunk(ts)
+    jax.block_until_ready(ts)
+    times, t0 = [], time.perf_counter()
+    while len(times) < chunks and time.perf_counter() - t0 < budget_s:
+      t, (ts, metrics) = timing.wall_seconds(lambda: chunk(ts))
+      times.append(t)
+    q = np.percentile(times, [10, 50, 90])
+    res = {
+      "seeds": n, "first_chunk_s": round(first, 2), "warmup_chunks": warmup, "timed_chunks": len(times),
+      "median_s": float(q[1]), "p10_s": float(q[0]), "p90_s": float(q[2]), "mean_s": float(np.mean(times)),
+      "steps_at_end": int(np.asarray(metrics["steps"])[0]),
+    }  # fmt: skip
+    if arm == "episodic":
+      res["buffer_slots_filled"] = float(jnp.mean(jnp.sum(ts.start_buffer.occupied, axis=(1, 2))))
+    out["arms"][arm] = res
+    print(
+      f"  {arm:<8} {n:>3} seeds: first chunk (compile) {first:7.1f} s; {len(times)} chunks after {warmup} warm-up: "
+      f"median {q[1] * 1e3:8.1f} ms (p10 {q[0] * 1e3:.1f}, p90 {q[2] * 1e3:.1f}), {q[1] / n * 1e3:.2f} ms per seed"
+    )
+    del ts
+  b, e = out["arms"]["baseline"], out["arms"]["episodic"]
+  out["ratio_per_chunk"] = e["median_s"] / b["median_s"]
+  out["ratio_per_seed"] = (e["median_s"] / e["seeds"]) / (b["median_s"] / b["seeds"])
+  print(f"  ratio episodic / baseline: {out['ratio_per_chunk']:.2f}x per chunk, {out['ratio_per_seed']:.2f}x per seed")
+  if json_path:
+    with open(json_path, "w") as f:
+      json.dump(out, f, indent=1)
+  return out
+
+
 def main(argv=None) -> int:
   ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  ap.add_argument("--seeds", type=int, default=4)
+  ap.add_argument("--seeds", type=int, default=None, help="seeds vmapped (default 4; --time-chunks: the configs')")
   ap.add_argument("--warmup", type=int, default=4, help="chunks trained before timing (fills the buffer)")
   ap.add_argument("--repeats", type=int, default=5, help="timed calls per measurement (the median is reported)")
   ap.add_argument("--no-components", action="store_true", help="only the two chunks")
@@ -288,7 +339,15 @@ def main(argv=None) -> int:
   ap.add_argument("--hlo", action="store_true", help="only compile and read XLA's programs (cost, memory, op census)")
   ap.add_argument("--hlo-seeds", default="4,8,16", help="--hlo: seed counts of the buffer's calls alone")
   ap.add_argument("--hlo-chunk", action="store_true", help="--hlo: also both arms' chunks at --seeds (slow)")
+  ap.add_argument("--time-chunks", action="store_true", help="the GPU check: both arms' chunks one by one")
+  ap.add_argument("--chunks", type=int, default=400, help="--time-chunks: at most this many timed chunks per arm")
+  ap.add_argument("--budget-s", type=float, default=150, help="--time-chunks: at most this many seconds of them")
+  ap.add_argument("--json", help="--time-chunks: write the result here")
   args = ap.parse_args(argv)
+  if args.time_chunks:
+    time_chunks(args.seeds, max(1, args.warmup), args.chunks, args.budget_s, args.json)
+    return 0
+  args.seeds = 4 if args.seeds is None else args.seeds
   if args.hlo:
     hlo([int(x) for x in args.hlo_seeds.split(",") if x], args.seeds if args.hlo_chunk else None)
     return 0

@@ -267,6 +267,36 @@ def _destination(
   return class_id, slot, jnp.where(is_sub, sub_admitted, main_admitted)
 
 
+def _may_be_admitted(slots: _Slots, rows: dict, entries: dict, admission: str) -> jax.Array:
+  """[K] bool: False for the entries that admission rejects whatever it admits before them in the same
+  call, read from the bookkeeping before the call (``_admit`` need not visit them).
+
+  Within a call a class is never freed, the lowest best return over the classes and the lowest return
+  over a class's sub slots never fall (a trajectory replaces the lowest only when it beats it), and a
+  slot's version only grows: every write or clear adds one, and a new main clears its whole class. So a
+  main is rejected if no class is free and it does not beat the lowest best return now; a sub if its
+  parent's version is below the one it was sampled at now, or equal to it but the parent is empty now,
+  its start past the parent's length now, or no sub slot of its class is free and it does not beat the
+  lowest of them now (if the class is cleared later, its parent's version grows, which rejects it too).
+  A sub whose recorded version is above its parent's is kept: later writes could reach it."""
+  width = slots.length.shape[1]
+  best = _class_best(slots)
+  free_classes = ~slots.occupied[:, 0]
+  lowest = jnp.min(jnp.where(free_classes, jnp.inf, best))
+  main_ok = jnp.any(free_classes) | _beats(admission, rows["ret"], lowest)
+  if width > 1:
+    parent = (rows["parent"][0], rows["parent"][1])
+    free_subs = ~slots.occupied[:, 1:]
+    lowest_sub = jnp.min(jnp.where(free_subs, jnp.inf, slots.ret[:, 1:]), axis=1)
+    c, version, now = parent[0], entries["version"], slots.version[parent]
+    room = jnp.any(free_subs, axis=1)[c] | _beats(admission, rows["ret"], lowest_sub[c])
+    same = (version == now) & slots.occupied[parent] & (rows["t0"] < slots.length[parent]) & room
+    sub_ok = rows["parent_in_range"] & ((version > now) | same)
+  else:
+    sub_ok = jnp.zeros_like(main_ok)
+  return entries["valid"] & (rows["length"] >= 1) & jnp.where(rows["is_sub"], sub_ok, main_ok)
+
+
 def _admit(slots: _Slots, rows: dict, entries: dict, count: jax.Array, admission: str) -> tuple[_Slots, jax.Array]:
   """Admission of the first ``count`` entries [K], one by one: the new bookkeeping and each entry's
   destination, a flat slot index ``class * (1+S) + slot`` [K] int32 (-1: not stored).
@@ -425,8 +455,9 @@ def episodic_add_trajectories(
   priority), so a class whose subs improved on its main is kept. Writing a main clears its class's
   subs (a new class). The lowest index wins ties in "first free" and "lowest".
 
-  Cost: the admission decisions run one valid entry at a time over the slots' bookkeeping only (a
-  loop of as many rounds as there are valid entries, none when no trajectory ended); the admitted
+  Cost: the admission decisions run one entry at a time over the slots' bookkeeping only, and only over
+  the valid entries that the bookkeeping before the call does not already reject (``_may_be_admitted``;
+  a loop of as many rounds as there are such entries, none when no trajectory ended); the admitted
   rows are then copied in, each slot from its last writer, ``ROWS_PER_PASS`` rows per pass (one pass
   unless more are admitted). The result is that of writing the entries one by one.
 
@@ -452,14 +483,16 @@ def episodic_add_trajectories(
   batch = _check_trajectories(state, trajs)
   considered = batch if max_adds is None else min(int(max_adds), batch)
   valid = jnp.asarray(trajs["valid"], bool)
-  order = jnp.argsort(~valid, stable=True)[:considered]  # valid entries first, in batch order
-  count = jnp.minimum(jnp.sum(valid.astype(jnp.int32)), considered)
-  entries = {f: jnp.asarray(trajs[f])[order] for f in ("rewards", "valid") + _INT_FIELDS}
-  for f in _INT_FIELDS:
-    entries[f] = entries[f].astype(jnp.int32)
-  entries["valid"] = entries["valid"].astype(bool)
-  rows = _rows(state, entries)
+  batched = {f: jnp.asarray(trajs[f]).astype(jnp.int32) for f in _INT_FIELDS}
+  batched.update(rewards=jnp.asarray(trajs["rewards"]), valid=valid)
   slots = _Slots(occupied=state.occupied, version=state.version, length=state.length, ret=state.ret)
+  all_rows = _rows(state, batched)
+  first = valid & (jnp.cumsum(valid.astype(jnp.int32)) <= considered)  # the entries this call considers
+  candidate = first & _may_be_admitted(slots, all_rows, batched, admission)
+  order = jnp.argsort(~candidate, stable=True)[:considered]  # the candidates first, in batch order
+  count = jnp.sum(candidate.astype(jnp.int32))
+  entries = jax.tree.map(lambda x: x[order], batched)
+  rows = jax.tree.map(lambda x: x[order], all_rows)
   slots, dest = _admit(slots, rows, entries, count, admission)
   return state.replace(
     **_store(state, rows, trajs["states"], order, dest),

@@ -465,6 +465,49 @@ def test_episodic_add_equals_one_by_one_writes(seed, admission, max_adds, rows_p
     _, t, info = sample(st, jax.random.key(seed % 1000 + round_), 8)
 
 
+def test_episodic_add_under_nested_vmap_equals_each_alone_and_selects_over_no_store():
+  """Under vmap, nested too, the passes after the first write the store in place: each member of a 2 x 2
+  batch equals its own add bit for bit while the members write 0, 1 or 3 rows (one row per pass, so 0 to 2
+  more passes), and the compiled program has no select over a store-sized array (a batched while loop over
+  the store would copy it and select over it every pass, the whole store per env step)."""
+  epi, add, _, _, _ = _both_adds("beats_lowest", None, 1)
+  rng = np.random.RandomState(7)
+  st = epi.init({"x": jnp.zeros(2, jnp.float32), "n": jnp.zeros((), jnp.int32)})
+
+  def batch(stored):
+    b = 8
+    return {
+      "states": {
+        "x": jnp.asarray(rng.normal(size=(b, T, 2)).astype(np.float32)),
+        "n": jnp.asarray(rng.randint(0, 100, size=(b, T)), jnp.int32),
+      },
+      "rewards": jnp.asarray(rng.normal(size=(b, T)).astype(np.float32)),
+      "length": jnp.asarray(rng.randint(1, T + 1, size=b), jnp.int32),
+      "valid": jnp.arange(b) < stored,
+      "class_id": jnp.full(b, -1, jnp.int32),
+      "traj_id": jnp.zeros(b, jnp.int32),
+      "t0": jnp.zeros(b, jnp.int32),
+      "version": jnp.zeros(b, jnp.int32),
+    }
+
+  stack = lambda *x: jnp.stack(x)
+  rows = [[batch(0), batch(3)], [batch(8), batch(1)]]
+  batches = jax.tree.map(stack, *[jax.tree.map(stack, *r) for r in rows])
+  states = jax.tree.map(lambda x: jnp.broadcast_to(x, (2, 2) + x.shape), st)
+  got = jax.jit(jax.vmap(jax.vmap(add)))(states, batches)
+  for i in range(2):
+    for j in range(2):
+      want = add(st, rows[i][j])
+      assert int(epi.size(want)) == min([0, 3, 8, 1][2 * i + j], 3)  # 3 classes, no subs offered
+      for (path, a), b in zip(jax.tree_util.tree_leaves_with_path(got), jax.tree.leaves(want)):
+        np.testing.assert_array_equal(np.asarray(a[i, j]), np.asarray(b), err_msg=f"{i}, {j}: {jax.tree_util.keystr(path)}")
+  one = jax.tree.map(lambda x: x[0], (states, batches))
+  text = jax.jit(jax.vmap(add)).lower(*one).compile().as_text()
+  store = (f"[2,3,3,{T},2]", f"[2,9,{T},2]", f"[2,3,3,{T}]", f"[2,9,{T}]")
+  selects = [l for l in text.splitlines() if " select(" in l and any(f"32{d}" in l.split("=")[1][:40] for d in store)]
+  assert not selects, selects[:2]
+
+
 def test_eq1_probabilities_negative_returns_and_eps_floor():
   eps = 1e-8
   epi, st, add = make_epi(num_main=3, num_sub=2, eps=eps)

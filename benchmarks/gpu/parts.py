@@ -14,7 +14,8 @@ a timeout, so a part always writes its summary and its tarball, also when a chil
 
 Parts: learn-ours, learn-brax (benchmarks/learning.py --preset gpu --seeds 1 --final-eval); throughput
 (benchmarks/throughput.py parts a, b, d, c, each a process; throughput-ab etc. run a subset); fig3,
-fig3-baseline, fig3-episodic (Figure 3 via mjx_starts.reproduce, deadline-aware, resumable); fig4-halfcheetah
+fig3-baseline, fig3-episodic (Figure 3 via mjx_starts.reproduce, deadline-aware, resumable); fig3-chunks (both
+arms' chunks timed at Figure 3's size, benchmarks/episodic_cost.py --time-chunks); fig4-halfcheetah
 (configs/paper/fig4_halfcheetah_*.yaml, 5 seeds each); micro (buffers.py, env_speed.py, restarts.py).
 
 This file holds the parts, packing and the command line; beside it: procs.py (folders, deadline, child
@@ -182,6 +183,25 @@ def figure(part: Part, fam: str, arms: tuple):
   return part.finish("ok" if not incomplete else "partial")
 
 
+def fig3_chunks(part: Part):
+  """episodic_cost.py --time-chunks: both arms of Figure 3 at their seed counts (SEEDS=N: both at N), chunks
+  timed one by one after CHUNK_WARMUP untimed ones, at most CHUNKS (default 400) or the seconds the deadline
+  leaves each arm (at most CHUNK_BUDGET_S, default 150; ~90 s per arm kept for its compile)."""
+  js = os.path.join(part.dir, "fig3_chunks.json")
+  if os.path.exists(js):
+    os.remove(js)
+  cmd = [PY, "benchmarks/episodic_cost.py", "--time-chunks", "--json", js]
+  if part.dry:
+    cmd += ["--seeds", os.environ.get("SEEDS", "2"), "--warmup", "1", "--chunks", "3"]
+  else:
+    per_arm = min(float(os.environ.get("CHUNK_BUDGET_S", 150)), (left() - 40) / 2 - 90)
+    cmd += ["--warmup", os.environ.get("CHUNK_WARMUP", "10"), "--chunks", os.environ.get("CHUNKS", "400")]
+    cmd += ["--budget-s", str(max(10, round(per_arm)))] + (["--seeds", os.environ["SEEDS"]] if os.environ.get("SEEDS") else [])
+  part.cmd(cmd)
+  part.result = read_json(js, {})
+  return part.finish()
+
+
 def micro(part: Part):
   """The GPU columns of buffers.py, env_speed.py and restarts.py (quick modes), each a process."""
   if part.dry:
@@ -234,6 +254,7 @@ def part_names() -> dict:
     "fig3-episodic": ("fig3", lambda p: figure(p, "fig3", FIG3_ARMS[1:])),
     "fig4-halfcheetah": ("fig4_halfcheetah", lambda p: figure(p, "fig4_halfcheetah", fig4_arms())),
     "micro": ("micro", micro),
+    "fig3-chunks": ("fig3_chunks", fig3_chunks),
   }
   for letters in ("a", "b", "c", "d", "ab", "cd", "bd", "abd"):
     names[f"throughput-{letters}"] = ("throughput", lambda p, l=letters: throughput(p, l))

@@ -4,15 +4,16 @@
 #   bash benchmarks/gpu/run.sh [--dry] [--out DIR] PART [PART...]
 #
 # Parts: learn-ours learn-brax throughput throughput-{a,b,c,d,ab,cd,bd,abd} fig3 fig3-baseline
-#        fig3-episodic fig4-halfcheetah micro   (python benchmarks/gpu/parts.py describes each)
+#        fig3-episodic fig3-chunks fig4-halfcheetah micro   (python benchmarks/gpu/parts.py describes each)
 # On the GPU machine: installs .whl/ (carried) into /tmp/site, puts the orbax stand-in first on PYTHONPATH,
 # prints `nvidia-smi -L` and the JAX device, runs the parts in order before the call's deadline, and
 # leaves at most 8 files in $OUT: call.json, and <part>.json (summary) + <part>.tgz (logs, results) each.
 # --dry (or DRY=1): every part at tiny sizes on this machine's CPU, with .venv/bin/python, no install;
 # output in --out DIR, else $OUTDIR, else runs/gpu_dry_out (work folders in runs/gpu_dry).
 # Environment: CALL_LIMIT (s from the start to the last file written; 570, dry 1800), STEPS (learn-*),
-# EVAL=stochastic (learn-*: the curve with sampled actions), SEEDS (learn-*: seeds), SLICE (fig3*: a:b, a
-# slice of each arm's seeds), VARIANTS (fig4-halfcheetah: e.g. "baseline uniform_h10"), TP_STEPS, TP_REPEATS.
+# EVAL=stochastic (learn-*: the curve with sampled actions), SEEDS (learn-*: seeds; fig3-chunks: both arms
+# at that count), SLICE (fig3*: a:b, a slice of each arm's seeds), CHUNKS, CHUNK_WARMUP, CHUNK_BUDGET_S
+# (fig3-chunks), VARIANTS (fig4-halfcheetah: e.g. "baseline uniform_h10"), TP_STEPS, TP_REPEATS.
 # The whole script is one function, read before it runs (bash reads a script as it goes).
 set -u
 SCRIPT=$0

@@ -508,6 +508,33 @@ def test_episodic_add_under_nested_vmap_equals_each_alone_and_selects_over_no_st
   assert not selects, selects[:2]
 
 
+def test_episodic_admission_visits_only_entries_the_bookkeeping_does_not_reject():
+  """`_may_be_admitted`, read before a call: with every class full (best returns 1, 2, 3), mains that do
+  not beat 1 and subs that are stale, start past their parent's length or do not beat the lowest sub of a
+  full class are not visited; a main that beats 1, a fresh sub with a free slot or that beats the lowest
+  sub are, and so is a sub sampled at a version above its parent's (later writes could reach it)."""
+  epi, st, add = make_epi(num_main=3, num_sub=1)
+  st = add(st, trajs([main(1.0), main(2.0), main(3.0)]))
+  v = lambda c: int(st.version[c, 0])
+  sub = lambda c, r, **kw: dict(rewards=[r], length=1, class_id=c, traj_id=0, t0=kw.pop("t0", 1), **kw)
+  st = add(st, trajs([sub(2, 0.5, version=v(2))]))  # class 2: its one sub slot holds G = 3 + 0.5
+  low = float(st.ret[2, 1])
+  entries = [
+    (main(1.0), False), (main(0.5), False), (main(1.5), True),
+    (sub(0, 0.0, version=v(0)), True),  # free sub slot in class 0
+    (sub(0, 0.0, version=v(0) - 1), False),  # stale
+    (sub(0, 0.0, version=v(0), t0=T), False),  # past the parent's length
+    (sub(0, 0.0, version=v(0) + 1), True),  # above the parent's version: kept
+    (sub(2, low - 3.0 - 0.25, version=v(2)), False),  # class 2 full, below its lowest sub
+    (sub(2, low - 3.0 + 0.25, version=v(2)), True),  # beats it
+  ]
+  batch = trajs([e for e, _ in entries], pad=False)
+  slots = episodic_buffer._Slots(occupied=st.occupied, version=st.version, length=st.length, ret=st.ret)
+  rows = episodic_buffer._rows(st, batch)
+  got = episodic_buffer._may_be_admitted(slots, rows, batch, "beats_lowest")
+  np.testing.assert_array_equal(np.asarray(got), [want for _, want in entries])
+
+
 def test_eq1_probabilities_negative_returns_and_eps_floor():
   eps = 1e-8
   epi, st, add = make_epi(num_main=3, num_sub=2, eps=eps)

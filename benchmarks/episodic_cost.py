@@ -34,8 +34,9 @@ calls alone (`--isolated`'s program: 25 rounds of add + sample) at each of `--hl
 `--hlo-chunk` for both arms' chunks at `--seeds` (jitted as the runner does, state donated; the episodic
 chunk compiles for ~8 min on a 2-core CPU), it prints `compiled.cost_analysis()` (flops, bytes accessed;
 XLA counts a while loop's body once), `memory_analysis()` (argument and temp bytes) and a census of the
-optimized HLO: while loops, sorts, and the bytes of the copies and selects of store-sized arrays (leaves
-[seeds, M, 1+S, T, ...]) by the loops they run in ("25" a loop of 25 trips, "dyn" a data-dependent one).
+optimized HLO: while loops, sorts, the bytes of the copies and selects of store-sized arrays (leaves
+[seeds, M, 1+S, T, ...]) by the loops they run in ("25" a loop of 25 trips, "dyn" a data-dependent one),
+and the ops per round of each data-dependent loop with 20 or more (on a GPU, roughly kernel launches).
 A store-sized copy or select inside the per-step loop is a pass over the whole store at every env step.
 
 `--time-chunks` is the GPU check (`bash benchmarks/gpu/run.sh fig3-chunks`): each arm at its config's
@@ -219,7 +220,7 @@ def hlo_census(text: str, is_store) -> dict:
       m = _INSTRUCTION.match(line)
       if m:
         comps[cur].append(m.groups())
-  loops, todo = {entry: ()}, [entry]
+  loops, todo, bodies = {entry: ()}, [entry], []
   while todo:
     c = todo.pop()
     for shape, op, rest in comps[c]:
@@ -229,6 +230,8 @@ def hlo_census(text: str, is_store) -> dict:
           trips = _TRIPS.search(rest)
           inner = op == "while" and (f"body=%{callee}" in rest or f"body={callee}" in rest)
           loops[callee] = loops[c] + ((trips.group(1) if trips else "dyn"),) if inner else loops[c]
+          if inner:
+            bodies.append(callee)
           todo.append(callee)
   ops, store = collections.Counter(), collections.Counter()
   for c, instructions in comps.items():
@@ -239,7 +242,13 @@ def hlo_census(text: str, is_store) -> dict:
         dims = tuple(int(d) for d in m.group(2).split(",") if d)
         if is_store(dims) and math.prod(dims):
           store[(op, " > ".join(loops[c]) or "top")] += math.prod(dims) * _BYTES.get(m.group(1), 4)
-  return {"ops": ops, "store": store}
+  trivial = {"parameter", "get-tuple-element", "tuple", "bitcast", "constant"}
+  per_round = collections.Counter()  # data-dependent loops: ops per round of their body, by loop nesting
+  for b in bodies:
+    if loops[b][-1] == "dyn":
+      n = sum(op not in trivial for _, op, _ in comps[b])
+      per_round[(" > ".join(loops[b]), n, sum(op == "fusion" for _, op, _ in comps[b]))] += 1
+  return {"ops": ops, "store": store, "per_round": per_round}
 
 
 def _report(name: str, compiled, seeds: int, slots: tuple) -> None:
@@ -259,6 +268,9 @@ def _report(name: str, compiled, seeds: int, slots: tuple) -> None:
     print(f"      store-sized {op:<6} in loops [{where}]: {n / 1e6:9.1f} MB")
   if not census["store"]:
     print("      store-sized copy/select: none")
+  for (where, n, fusions), count in sorted(census["per_round"].items()):
+    if n >= 20:
+      print(f"      data-dependent loop [{where}] x{count}: {n} ops per round ({fusions} fusions)")
 
 
 def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:

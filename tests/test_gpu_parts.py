@@ -290,6 +290,21 @@ def test_dry_fig3_stops_at_the_deadline_resumes_warm_and_carries_in_cold(tmp_pat
 
 
 @pytest.mark.heavy
+def test_dry_fig3_chunks_times_both_arms(tmp_path):
+  _, files = run_dry(tmp_path, "fig3-chunks")
+  s = check_part(files, "fig3-chunks")
+  assert s["status"] == "ok", s["steps"]
+  r = s["result"]
+  for arm in ("baseline", "episodic"):
+    a = r["arms"][arm]
+    assert a["seeds"] == 2 and a["timed_chunks"] == 3 and 0 < a["p10_s"] <= a["median_s"] <= a["p90_s"]
+    assert a["steps_at_end"] == 4 * 2000  # 1 warm-up chunk and 3 timed, 2,000 steps each
+  assert r["ratio_per_chunk"] == r["arms"]["episodic"]["median_s"] / r["arms"]["baseline"]["median_s"]
+  assert r["ratio_per_seed"] == pytest.approx(r["ratio_per_chunk"])  # equal seed counts
+  assert "fig3_chunks/fig3_chunks.json" in members(files["fig3-chunks.tgz"])
+
+
+@pytest.mark.heavy
 def test_dry_fig4_two_variants(tmp_path):
   _, files = run_dry(tmp_path, "fig4-halfcheetah", VARIANTS="baseline prioritized_h10")
   s = check_part(files, "fig4-halfcheetah")

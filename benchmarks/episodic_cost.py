@@ -348,6 +348,7 @@ def main(argv=None) -> int:
   ap.add_argument("--isolated", action="store_true", help="only the buffer's calls, alone (no training)")
   ap.add_argument("--done-rate", type=float, default=0.08, help="--isolated: share of the batch that ended")
   ap.add_argument("--save", help="an .npz for the warm-up chunks' metrics and the states after them (compare checkouts)")
+  ap.add_argument("--compare", nargs=2, metavar=("A", "B"), help="only compare two --save files, array by array")
   ap.add_argument("--hlo", action="store_true", help="only compile and read XLA's programs (cost, memory, op census)")
   ap.add_argument("--hlo-seeds", default="4,8,16", help="--hlo: seed counts of the buffer's calls alone")
   ap.add_argument("--hlo-chunk", action="store_true", help="--hlo: also both arms' chunks at --seeds (slow)")
@@ -356,6 +357,14 @@ def main(argv=None) -> int:
   ap.add_argument("--budget-s", type=float, default=150, help="--time-chunks: at most this many seconds of them")
   ap.add_argument("--json", help="--time-chunks: write the result here")
   args = ap.parse_args(argv)
+  if args.compare:
+    a, b = (np.load(f) for f in args.compare)
+    if sorted(a.files) != sorted(b.files):
+      print(f"different arrays: {sorted(set(a.files) ^ set(b.files))[:5]}")
+      return 1
+    diff = [k for k in a.files if not np.array_equal(a[k], b[k], equal_nan=True)]
+    print(f"{len(a.files)} arrays ({sum(k.startswith('episodic/') for k in a.files)} of the episodic arm), {len(diff)} differ {diff[:5]}")
+    return int(bool(diff))
   if args.time_chunks:
     time_chunks(args.seeds, max(1, args.warmup), args.chunks, args.budget_s, args.json)
     return 0

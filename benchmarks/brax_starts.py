@@ -4,7 +4,7 @@ Each run is Brax's unchanged ``ppo.train`` / ``sac.train``; the buffer arm passe
 ``wrap_env_fn=brax_starts.wrap_env_fn(cfg)``, the baseline Brax's own wrapper. Seeds run one after the
 other (Brax's trainers are host loops, not vmappable). Per seed: the evaluation curve (Brax's
 ``Evaluator``: greedy actions, from the original starts only), steps to the first success and to 90 %
-success; per arm the `mjx_starts.summary` table. Writes JSON (``--out``).
+success; per arm the `mjx_starts.experiments.summary` table. Writes JSON (``--out``).
 
     python benchmarks/brax_starts.py --task ppo_point_mass_far --seeds 0 1 2 3 4 \\
         --out docs/data/brax/ppo_point_mass_far.json
@@ -37,7 +37,8 @@ from brax.training.agents.ppo import networks as ppo_networks, train as brax_ppo
 from brax.training.agents.sac import networks as sac_networks, train as brax_sac  # noqa: E402
 
 import envs  # noqa: E402
-from mjx_starts import brax_starts, restarts, summary  # noqa: E402
+from mjx_starts import brax_starts, restarts  # noqa: E402
+from mjx_starts.experiments import summary
 
 # The demo's PPO (configs/default.yaml) in Brax's terms: 30 envs x 64 steps per update (1,920), 30
 # minibatches of one 64-step trajectory, 10 epochs, lr 1e-3, 2x64 tanh nets, Brax's tanh-normal head;
@@ -115,6 +116,20 @@ TASKS = {
       restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
     )
     for setting in ("point_mass_far_d40", "point_mass_far_d50")
+  },
+  # The hard PointMazes (docs/baseline.md, the strongest-baseline table): the demo's PPO at the maze's episode
+  # length, at the dial's maze budget and evaluation interval (every 19,200 steps: `benchmarks/dial.py`'s
+  # point_maze base); the buffer the flat uniform one with its horizon half the episode, as dial.py's.
+  **{
+    f"ppo_point_maze_{maze}_hard": (
+      "ppo",
+      f"point_maze_{maze}_hard",
+      dict(DEMO_PPO, episode_length=length),
+      steps,
+      steps // 19_200 + 1,
+      restarts.Config(buffer="flat", ratio=0.4, horizon=length // 2, capacity=4096, store_every=4),
+    )
+    for maze, length, steps in (("umaze", 300, 384_000), ("medium", 600, 384_000))
   },
   "ppo_thrower": (
     "ppo",
@@ -204,7 +219,7 @@ def starts_config(task: str, overrides: list) -> restarts.Config:
 
 
 def table(task: str, runs: list) -> str:
-  """The `mjx_starts.summary` table of `runs` of `task` (both arms)."""
+  """The `mjx_starts.experiments.summary` table of `runs` of `task` (both arms)."""
   cfg = TASKS[task][5]
   rows = [dict(c, ratio=0.0 if r["arm"] == "baseline" else cfg.ratio, seed=r["seed"]) for r in runs for c in r["curve"]]
   metric = "eval_any_success" if "thrower" in task else "eval_success"

@@ -10,7 +10,7 @@ Both arms are `configs/paper/fig3_thrower_ppo_{baseline,episodic}.yaml` (80 envs
 iteration, one iteration and one evaluation per chunk) at `--seeds` seeds vmapped, on one device. Each is
 first trained `--warmup` chunks, so that the episodic buffer is filled and the envs' episodes are out of
 step (buffered starts run T - t steps), as in a run; then `jax.jit(jax.vmap(chunk))` of that state is
-timed (`mjx_starts.timing.median_seconds`, compile excluded).
+timed (`mjx_starts.experiments.timing.median_seconds`, compile excluded).
 
 Components, each the 25-step rollout of one chunk (`rollout.collect` of the episodic arm's restarter,
 random actions, from the warmed-up state) with one part of the episodic buffer's work taken out:
@@ -65,7 +65,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from mjx_starts import ppo, reproduce, restarts, rollout, timing
+from mjx_starts import ppo, restarts, rollout
+from mjx_starts.experiments import reproduce, timing
 from mjx_starts.pools import Origin
 
 print = functools.partial(print, flush=True)
@@ -128,8 +129,6 @@ def rollout_fn(restarter, length: int, action_size: int):
 def isolated_program(seeds: int, mode: str, done_rate: float = 0.08):
   """(fn, args): `--isolated`'s program of one `mode` ("add", "sample" or "add + sample") at `seeds`
   seeds, jitted (buffers donated), and the shapes of its arguments (`jax.ShapeDtypeStruct`s)."""
-  from mjx_starts import buffers
-
   cfg = reproduce.load_config("fig3_thrower_ppo_episodic", (f"num_seeds={seeds}",))
   env, n, steps = envs.make(cfg.env), cfg.ppo.num_envs, cfg.ppo.unroll_length
   restarter = restarts.make(cfg.starts, env, n)
@@ -184,7 +183,10 @@ def isolated(seeds: int, done_rate: float, repeats: int) -> None:
   n, T = cfg.ppo.num_envs, envs.make(cfg.env).episode_length
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
   print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}; buffers from {buffers.__file__}")
-  print(f"{cfg.ppo.unroll_length} calls at {seeds} seeds x {n} trajectories of T = {T}, done rate {done_rate}; median of {repeats}")
+  print(
+    f"{cfg.ppo.unroll_length} calls at {seeds} seeds x {n} trajectories of T = {T}, done rate {done_rate}; "
+    f"median of {repeats}"
+  )
   for mode in ("add", "sample", "add + sample"):
     program, _ = isolated_program(seeds, mode, done_rate)
     bufs, trajs = program.fill(keys)
@@ -307,13 +309,13 @@ def time_chunks(seeds: Optional[int], warmup: int, chunks: int, budget_s: float,
     algo = ppo.make(cfg, envs.make(cfg.env))
     ts = jax.jit(jax.vmap(algo.init))(jnp.stack([jax.random.PRNGKey(i) for i in range(n)]))
     chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
-    first, (ts, _) = timing.wall_seconds(lambda: chunk(ts))
+    first, (ts, _) = timing.wall_seconds(lambda ts=ts: chunk(ts))
     for _ in range(warmup - 1):
       ts, _ = chunk(ts)
     jax.block_until_ready(ts)
     times, t0 = [], time.perf_counter()
     while len(times) < chunks and time.perf_counter() - t0 < budget_s:
-      t, (ts, metrics) = timing.wall_seconds(lambda: chunk(ts))
+      t, (ts, metrics) = timing.wall_seconds(lambda ts=ts: chunk(ts))
       times.append(t)
     q = np.percentile(times, [10, 50, 90])
     res = {
@@ -347,7 +349,9 @@ def main(argv=None) -> int:
   ap.add_argument("--no-components", action="store_true", help="only the two chunks")
   ap.add_argument("--isolated", action="store_true", help="only the buffer's calls, alone (no training)")
   ap.add_argument("--done-rate", type=float, default=0.08, help="--isolated: share of the batch that ended")
-  ap.add_argument("--save", help="an .npz for the warm-up chunks' metrics and the states after them (compare checkouts)")
+  ap.add_argument(
+    "--save", help="an .npz for the warm-up chunks' metrics and the states after them (compare checkouts)"
+  )
   ap.add_argument("--compare", nargs=2, metavar=("A", "B"), help="only compare two --save files, array by array")
   ap.add_argument("--hlo", action="store_true", help="only compile and read XLA's programs (cost, memory, op census)")
   ap.add_argument("--hlo-seeds", default="4,8,16", help="--hlo: seed counts of the buffer's calls alone")
@@ -363,7 +367,8 @@ def main(argv=None) -> int:
       print(f"different arrays: {sorted(set(a.files) ^ set(b.files))[:5]}")
       return 1
     diff = [k for k in a.files if not np.array_equal(a[k], b[k], equal_nan=True)]
-    print(f"{len(a.files)} arrays ({sum(k.startswith('episodic/') for k in a.files)} of the episodic arm), {len(diff)} differ {diff[:5]}")
+    episodic = sum(k.startswith("episodic/") for k in a.files)
+    print(f"{len(a.files)} arrays ({episodic} of the episodic arm), {len(diff)} differ {diff[:5]}")
     return int(bool(diff))
   if args.time_chunks:
     time_chunks(args.seeds, max(1, args.warmup), args.chunks, args.budget_s, args.json)
@@ -383,7 +388,8 @@ def main(argv=None) -> int:
       ts, metrics = chunk(ts)
       saved.update({f"{arm}/chunk{i}/{k}": np.asarray(v) for k, v in metrics.items()})
     jax.block_until_ready(ts)
-    saved.update({f"{arm}/state{jax.tree_util.keystr(p)}": np.asarray(x) for p, x in jax.tree_util.tree_leaves_with_path(ts)})
+    leaves = jax.tree_util.tree_leaves_with_path(ts)
+    saved.update({f"{arm}/state{jax.tree_util.keystr(p)}": np.asarray(x) for p, x in leaves})
     arms[arm] = (cfg, env, algo, ts, chunk)
   if args.save:
     np.savez_compressed(args.save, **saved)

@@ -437,6 +437,30 @@ def _more_passes(batch_dims: int):
   return passes
 
 
+def _entries(trajs: dict, order) -> dict:
+  """The bookkeeping fields of `trajs` (rewards, valid and ``_INT_FIELDS``) in the order `order` (indices,
+  or ``slice(None)``: batch order), typed."""
+  entries = {f: jnp.asarray(trajs[f])[order] for f in ("rewards", "valid") + _INT_FIELDS}
+  for f in _INT_FIELDS:
+    entries[f] = entries[f].astype(jnp.int32)
+  entries["valid"] = entries["valid"].astype(bool)
+  return entries
+
+
+def _candidates(state: EpisodicState, slots: _Slots, trajs: dict, considered: int, admission: str):
+  """(order [considered], count, entries, rows): the entries that admission visits, those of the first
+  `considered` valid ones that ``_may_be_admitted`` keeps, first and in batch order (``count`` of them),
+  then the others; ``entries`` and ``rows`` (``_entries``, ``_rows``) in that order."""
+  batched = _entries(trajs, slice(None))  # every entry, in batch order
+  valid = batched["valid"]
+  all_rows = _rows(state, batched)
+  first = valid & (jnp.cumsum(valid.astype(jnp.int32)) <= considered)  # the entries this call considers
+  candidate = first & _may_be_admitted(slots, all_rows, batched, admission)
+  order = jnp.argsort(~candidate, stable=True)[:considered]  # the candidates first, in batch order
+  count = jnp.sum(candidate.astype(jnp.int32))
+  return order, count, jax.tree.map(lambda x: x[order], batched), jax.tree.map(lambda x: x[order], all_rows)
+
+
 def episodic_add_trajectories(
   state: EpisodicState, trajs: dict, admission: str = "beats_lowest", max_adds: Optional[int] = None
 ) -> EpisodicState:
@@ -482,17 +506,8 @@ def episodic_add_trajectories(
   """
   batch = _check_trajectories(state, trajs)
   considered = batch if max_adds is None else min(int(max_adds), batch)
-  valid = jnp.asarray(trajs["valid"], bool)
-  batched = {f: jnp.asarray(trajs[f]).astype(jnp.int32) for f in _INT_FIELDS}
-  batched.update(rewards=jnp.asarray(trajs["rewards"]), valid=valid)
   slots = _Slots(occupied=state.occupied, version=state.version, length=state.length, ret=state.ret)
-  all_rows = _rows(state, batched)
-  first = valid & (jnp.cumsum(valid.astype(jnp.int32)) <= considered)  # the entries this call considers
-  candidate = first & _may_be_admitted(slots, all_rows, batched, admission)
-  order = jnp.argsort(~candidate, stable=True)[:considered]  # the candidates first, in batch order
-  count = jnp.sum(candidate.astype(jnp.int32))
-  entries = jax.tree.map(lambda x: x[order], batched)
-  rows = jax.tree.map(lambda x: x[order], all_rows)
+  order, count, entries, rows = _candidates(state, slots, trajs, considered, admission)
   slots, dest = _admit(slots, rows, entries, count, admission)
   return state.replace(
     **_store(state, rows, trajs["states"], order, dest),

@@ -500,7 +500,8 @@ def test_episodic_add_under_nested_vmap_equals_each_alone_and_selects_over_no_st
       want = add(st, rows[i][j])
       assert int(epi.size(want)) == min([0, 3, 8, 1][2 * i + j], 3)  # 3 classes, no subs offered
       for (path, a), b in zip(jax.tree_util.tree_leaves_with_path(got), jax.tree.leaves(want)):
-        np.testing.assert_array_equal(np.asarray(a[i, j]), np.asarray(b), err_msg=f"{i}, {j}: {jax.tree_util.keystr(path)}")
+        where = f"{i}, {j}: {jax.tree_util.keystr(path)}"
+        np.testing.assert_array_equal(np.asarray(a[i, j]), np.asarray(b), err_msg=where)
   one = jax.tree.map(lambda x: x[0], (states, batches))
   text = jax.jit(jax.vmap(add)).lower(*one).compile().as_text()
   store = (f"[2,3,3,{T},2]", f"[2,9,{T},2]", f"[2,3,3,{T}]", f"[2,9,{T}]")
@@ -520,7 +521,9 @@ def test_episodic_admission_visits_only_entries_the_bookkeeping_does_not_reject(
   st = add(st, trajs([sub(2, 0.5, version=v(2))]))  # class 2: its one sub slot holds G = 3 + 0.5
   low = float(st.ret[2, 1])
   entries = [
-    (main(1.0), False), (main(0.5), False), (main(1.5), True),
+    (main(1.0), False),
+    (main(0.5), False),
+    (main(1.5), True),
     (sub(0, 0.0, version=v(0)), True),  # free sub slot in class 0
     (sub(0, 0.0, version=v(0) - 1), False),  # stale
     (sub(0, 0.0, version=v(0), t0=T), False),  # past the parent's length

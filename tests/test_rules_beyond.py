@@ -48,6 +48,7 @@ def _learn_wrapped(capacity):
   return brax_starts.wrap_env_fn(cfg)(envs.make("point_mass_far"), episode_length=6)
 
 
+@pytest.mark.slow  # a wrapped scan of its own compiles (~10 s on 2 cores): CI runs it (make test-all)
 def test_learnability_counts_every_buffered_episode_under_brax_wrap_env_fn():
   """Through Brax's env interface (no TD errors): every episode that began at a buffered state and ended
   adds one try to its slot (the buffer never wraps here, so every slot is still current), and a win where
@@ -66,7 +67,9 @@ def test_learnability_counts_every_buffered_episode_under_brax_wrap_env_fn():
 
 def test_learnability_never_draws_a_slot_that_is_always_solved():
   rule = restarts.make(
-    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3), envs.make("point_mass"), 4
+    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3, learn_rescore="step"),
+    envs.make("point_mass"),
+    4,
   ).rule
   buf = rule.init_buffer({"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)})
   buf = rule.store(buf, {"snap": {"x": jnp.arange(16.0).reshape(8, 2)}, "t": jnp.zeros(8, jnp.int32)})
@@ -80,6 +83,31 @@ def test_learnability_never_draws_a_slot_that_is_always_solved():
   np.testing.assert_allclose(np.asarray(rule.probabilities(buf)), w / w.sum(), rtol=1e-5)
   sd = np.sqrt(3200 * w / w.sum() * (1 - w / w.sum()))
   assert (np.abs(counts - 3200 * w / w.sum()) <= 4 * sd + 1).all(), counts
+
+
+def test_learnability_per_rollout_draws_by_the_ranks_of_the_last_write():
+  """With ``learn_rescore: rollout`` (the default) the draw's probabilities are those of the buffer at its
+  last write: counts that change after it (episodes ending within a rollout) move the draw only at the
+  next write, which ranks them exactly as the per-step rule would."""
+  rule = restarts.make(
+    restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3), envs.make("point_mass"), 4
+  ).rule
+  buf = rule.init_buffer({"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)})
+  write = {"snap": {"x": jnp.arange(8.0).reshape(4, 2)}, "t": jnp.zeros(4, jnp.int32)}
+  buf = rule.store(buf, write)
+  np.testing.assert_array_equal(np.asarray(buf["probs"]), [0.25] * 4 + [0.0] * 4)  # 4 stored, untried
+  buf = {**buf, "tries": jnp.array([3.0, 3, 3, 0, 0, 0, 0, 0]), "wins": jnp.array([3.0, 0, 1, 0, 0, 0, 0, 0])}
+  draws = np.asarray(jax.vmap(lambda k: rule.sample(buf, k, 64)[3].index)(jax.random.split(jax.random.PRNGKey(0), 8)))
+  assert set(np.unique(draws)) == {0, 1, 2, 3}  # still the last write's draw: slots 0 and 1 not yet dropped
+  buf = rule.store(buf, write)  # slots 4-7: the next write ranks the counts
+  np.testing.assert_array_equal(np.asarray(buf["probs"]), np.asarray(rule.probabilities(buf)))
+  draws = np.asarray(jax.vmap(lambda k: rule.sample(buf, k, 64)[3].index)(jax.random.split(jax.random.PRNGKey(1), 8)))
+  assert not {0, 1} & set(np.unique(draws))  # always and never solved: dropped now
+
+
+def test_learnability_under_brax_ranks_at_every_step():
+  wrapped = _learn_wrapped(capacity=64)
+  assert restarts.Config().learn_rescore == "rollout" and not wrapped.restarter(4).rule.per_rollout
 
 
 # --- the success gate -------------------------------------------------------------------------------
@@ -147,7 +175,7 @@ def test_gate_takes_the_ratio_to_zero_on_a_task_solved_from_its_original_start()
 def test_the_gate_and_learnability_need_a_success_metric():
   cfg = restarts.Config(buffer="flat", ratio=0.5, ratio_gate="success")
   for cfg in (cfg, restarts.Config(buffer="learnability", ratio=0.5)):
-    r = restarts.make(cfg, envs.make("halfcheetah"), 2)
+    r = restarts.make(cfg, envs.make("inverted_pendulum"), 2)  # an env with no success metric, cheap to load
     with pytest.raises(ValueError, match="reports no 'success' metric"):
       jax.eval_shape(r.init, jax.random.PRNGKey(0))
 
@@ -162,6 +190,7 @@ def test_novelty_prefers_the_least_visited_cell():
   assert p.argmax() == 1  # the slot in the unvisited cell
 
 
+@pytest.mark.slow  # a wrapped scan of its own compiles (~12 s on 2 cores): CI runs it (make test-all)
 def test_novelty_counts_visits_per_cell_under_brax_wrap_env_fn():
   """Each step adds one visit to the cell of every state acted in; stored states keep their cells."""
   cfg = restarts.Config(buffer="novelty", ratio=0.5, horizon=3, capacity=256, pool_size=4, refresh=4, novelty_cell=0.25)

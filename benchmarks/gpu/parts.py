@@ -196,7 +196,8 @@ def fig3_chunks(part: Part):
   else:
     per_arm = min(float(os.environ.get("CHUNK_BUDGET_S", 150)), (left() - 40) / 2 - 90)
     cmd += ["--warmup", os.environ.get("CHUNK_WARMUP", "10"), "--chunks", os.environ.get("CHUNKS", "400")]
-    cmd += ["--budget-s", str(max(10, round(per_arm)))] + (["--seeds", os.environ["SEEDS"]] if os.environ.get("SEEDS") else [])
+    cmd += ["--budget-s", str(max(10, round(per_arm)))]
+    cmd += ["--seeds", os.environ["SEEDS"]] if os.environ.get("SEEDS") else []
   part.cmd(cmd)
   part.result = read_json(js, {})
   return part.finish()

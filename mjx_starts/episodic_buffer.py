@@ -267,6 +267,36 @@ def _destination(
   return class_id, slot, jnp.where(is_sub, sub_admitted, main_admitted)
 
 
+def _may_be_admitted(slots: _Slots, rows: dict, entries: dict, admission: str) -> jax.Array:
+  """[K] bool: False for the entries that admission rejects whatever it admits before them in the same
+  call, read from the bookkeeping before the call (``_admit`` need not visit them).
+
+  Within a call a class is never freed, the lowest best return over the classes and the lowest return
+  over a class's sub slots never fall (a trajectory replaces the lowest only when it beats it), and a
+  slot's version only grows: every write or clear adds one, and a new main clears its whole class. So a
+  main is rejected if no class is free and it does not beat the lowest best return now; a sub if its
+  parent's version is below the one it was sampled at now, or equal to it but the parent is empty now,
+  its start past the parent's length now, or no sub slot of its class is free and it does not beat the
+  lowest of them now (if the class is cleared later, its parent's version grows, which rejects it too).
+  A sub whose recorded version is above its parent's is kept: later writes could reach it."""
+  width = slots.length.shape[1]
+  best = _class_best(slots)
+  free_classes = ~slots.occupied[:, 0]
+  lowest = jnp.min(jnp.where(free_classes, jnp.inf, best))
+  main_ok = jnp.any(free_classes) | _beats(admission, rows["ret"], lowest)
+  if width > 1:
+    parent = (rows["parent"][0], rows["parent"][1])
+    free_subs = ~slots.occupied[:, 1:]
+    lowest_sub = jnp.min(jnp.where(free_subs, jnp.inf, slots.ret[:, 1:]), axis=1)
+    c, version, now = parent[0], entries["version"], slots.version[parent]
+    room = jnp.any(free_subs, axis=1)[c] | _beats(admission, rows["ret"], lowest_sub[c])
+    same = (version == now) & slots.occupied[parent] & (rows["t0"] < slots.length[parent]) & room
+    sub_ok = rows["parent_in_range"] & ((version > now) | same)
+  else:
+    sub_ok = jnp.zeros_like(main_ok)
+  return entries["valid"] & (rows["length"] >= 1) & jnp.where(rows["is_sub"], sub_ok, main_ok)
+
+
 def _admit(slots: _Slots, rows: dict, entries: dict, count: jax.Array, admission: str) -> tuple[_Slots, jax.Array]:
   """Admission of the first ``count`` entries [K], one by one: the new bookkeeping and each entry's
   destination, a flat slot index ``class * (1+S) + slot`` [K] int32 (-1: not stored).
@@ -342,9 +372,10 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
   num_written = jnp.sum(written.astype(jnp.int32))
   writers = jnp.argsort(~written, stable=True)  # [K] the written entries first, in entry order
   writers = jnp.concatenate([writers, jnp.zeros((-k) % w, writers.dtype)])
-  position = jnp.arange(max_len)
 
-  def one_pass(stored_states, j):
+  def one_pass(stored_states, inputs, j):
+    rows, states, order, dest, writers, num_written = inputs
+    position = jnp.arange(max_len)
     rank = j * w + jnp.arange(w, dtype=jnp.int32)
     e = jax.lax.dynamic_slice(writers, (j * w,), (w,))
     tgt = jnp.where(rank < num_written, dest[e], past_end + jnp.arange(w, dtype=jnp.int32))
@@ -360,20 +391,74 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
 
     return jax.tree.map(splice, stored_states, states)
 
-  first = one_pass(state.states, 0)
-  _, out["states"] = jax.lax.while_loop(
-    lambda c: c[0] * w < num_written, lambda c: (c[0] + 1, one_pass(c[1], c[0])), (jnp.int32(1), first)
-  )
+  inputs = ({"start": rows["start"], "parent": rows["parent"]}, states, order, dest, writers, num_written)
+  first = one_pass(state.states, inputs, jnp.int32(0))
+  out["states"] = _more_passes(0)(one_pass, first, inputs, w)
   return out
 
 
+@functools.lru_cache(maxsize=None)
+def _more_passes(batch_dims: int):
+  """``passes(one_pass, stored, inputs, w)``: the passes after the first, ``stored = one_pass(stored, j)``
+  for j = 1, 2, ... while ``j * w < num_written`` (``inputs[-1]``), over ``batch_dims`` leading batch axes
+  of every array (``one_pass`` is vmapped over them).
+
+  Under ``vmap`` a ``lax.while_loop`` whose condition is batched runs while any member's holds and
+  selects every member's carry between its old and new value after each round: here the carry is the
+  stored states, so each round would copy the whole store and select over it (XLA cannot scatter in
+  place into a buffer the select still reads). A pass past a member's own count writes nothing (all its
+  targets are out of range, dropped), so this function's batching rule runs the loop on the batch's
+  largest count with no select: the same values, and the store updated in place. Nested ``vmap``s
+  each add a batch axis (``_more_passes(batch_dims + 1)``)."""
+
+  def run(one_pass, stored, inputs, w):
+    step = one_pass
+    for _ in range(batch_dims):
+      step = jax.vmap(step, in_axes=(0, 0, None))
+    num_written = inputs[-1]
+    return jax.lax.while_loop(
+      lambda c: jnp.any(c[0] * w < num_written),
+      lambda c: (c[0] + 1, step(c[1], inputs, c[0])),
+      (jnp.int32(1), stored),
+    )[1]
+
+  def passes(one_pass, stored, inputs, w):
+    f = jax.custom_batching.custom_vmap(lambda stored, inputs: run(one_pass, stored, inputs, w))
+
+    @f.def_vmap
+    def rule(axis_size, in_batched, stored, inputs):
+      front = lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x))
+      stored, inputs = jax.tree.map(front, (stored, inputs), tuple(in_batched))
+      out = _more_passes(batch_dims + 1)(one_pass, stored, inputs, w)
+      return out, jax.tree.map(lambda _: True, out)
+
+    return f(stored, inputs)
+
+  return passes
+
+
 def _entries(trajs: dict, order) -> dict:
-  """The bookkeeping fields of `trajs` (rewards, valid and ``_INT_FIELDS``) in the order `order`, typed."""
+  """The bookkeeping fields of `trajs` (rewards, valid and ``_INT_FIELDS``) in the order `order` (indices,
+  or ``slice(None)``: batch order), typed."""
   entries = {f: jnp.asarray(trajs[f])[order] for f in ("rewards", "valid") + _INT_FIELDS}
   for f in _INT_FIELDS:
     entries[f] = entries[f].astype(jnp.int32)
   entries["valid"] = entries["valid"].astype(bool)
   return entries
+
+
+def _candidates(state: EpisodicState, slots: _Slots, trajs: dict, considered: int, admission: str):
+  """(order [considered], count, entries, rows): the entries that admission visits, those of the first
+  `considered` valid ones that ``_may_be_admitted`` keeps, first and in batch order (``count`` of them),
+  then the others; ``entries`` and ``rows`` (``_entries``, ``_rows``) in that order."""
+  batched = _entries(trajs, slice(None))  # every entry, in batch order
+  valid = batched["valid"]
+  all_rows = _rows(state, batched)
+  first = valid & (jnp.cumsum(valid.astype(jnp.int32)) <= considered)  # the entries this call considers
+  candidate = first & _may_be_admitted(slots, all_rows, batched, admission)
+  order = jnp.argsort(~candidate, stable=True)[:considered]  # the candidates first, in batch order
+  count = jnp.sum(candidate.astype(jnp.int32))
+  return order, count, jax.tree.map(lambda x: x[order], batched), jax.tree.map(lambda x: x[order], all_rows)
 
 
 def episodic_add_trajectories(
@@ -394,8 +479,9 @@ def episodic_add_trajectories(
   priority), so a class whose subs improved on its main is kept. Writing a main clears its class's
   subs (a new class). The lowest index wins ties in "first free" and "lowest".
 
-  Cost: the admission decisions run one valid entry at a time over the slots' bookkeeping only (a
-  loop of as many rounds as there are valid entries, none when no trajectory ended); the admitted
+  Cost: the admission decisions run one entry at a time over the slots' bookkeeping only, and only over
+  the valid entries that the bookkeeping before the call does not already reject (``_may_be_admitted``;
+  a loop of as many rounds as there are such entries, none when no trajectory ended); the admitted
   rows are then copied in, each slot from its last writer, ``ROWS_PER_PASS`` rows per pass (one pass
   unless more are admitted). The result is that of writing the entries one by one.
 
@@ -420,12 +506,8 @@ def episodic_add_trajectories(
   """
   batch = _check_trajectories(state, trajs)
   considered = batch if max_adds is None else min(int(max_adds), batch)
-  valid = jnp.asarray(trajs["valid"], bool)
-  order = jnp.argsort(~valid, stable=True)[:considered]  # valid entries first, in batch order
-  count = jnp.minimum(jnp.sum(valid.astype(jnp.int32)), considered)
-  entries = _entries(trajs, order)
-  rows = _rows(state, entries)
   slots = _Slots(occupied=state.occupied, version=state.version, length=state.length, ret=state.ret)
+  order, count, entries, rows = _candidates(state, slots, trajs, considered, admission)
   slots, dest = _admit(slots, rows, entries, count, admission)
   return state.replace(
     **_store(state, rows, trajs["states"], order, dest),

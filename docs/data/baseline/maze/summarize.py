@@ -1,6 +1,6 @@
 """The hard PointMazes' rows of docs/baseline.md from the runs: per arm, seeds at 90 % greedy success and each
 seed's first evaluation at >= 90 % ("-": never), the censored mean (a seed that never got there counted at
-the budget), final and best success; with an output path, the curves (steps, greedy success per evaluation;
+the budget), final and best success; with an output path, the curves, added to those already there (steps, greedy success per evaluation;
 our runs also their entropy, original-start training success and buffered step share) as JSON.
 
   python docs/data/baseline/maze/summarize.py runs/maze docs/data/baseline/maze/curves.json
@@ -72,6 +72,7 @@ if __name__ == "__main__":
   arms = collect(sys.argv[1])
   for name, arm in arms.items():
     print(line(name, arm))
-  if len(sys.argv) > 2:
+  if len(sys.argv) > 2:  # the curves JSON gains (or replaces) these arms and keeps those of earlier runs
+    kept = json.load(open(sys.argv[2])) if os.path.exists(sys.argv[2]) else {}
     with open(sys.argv[2], "w") as f:
-      json.dump(arms, f)
+      json.dump({**kept, **arms}, f)

@@ -105,6 +105,8 @@ EPISODIC = "starts={buffer: episodic, num_main: 100, num_sub: 10, start_after: 1
 FLAT_TD = "starts={buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}"
 # The learnability rule (docs/rules.md) with its defaults, storing as the flat buffer does
 LEARNABILITY = "starts={buffer: learnability, horizon: 25, capacity: 4096, store_every: 4}"
+# The novelty rule (docs/rules.md) with its defaults (cells of 0.1 over the first 2 qpos coordinates)
+NOVELTY = "starts={buffer: novelty, horizon: 25, capacity: 4096, store_every: 4}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,6 +123,7 @@ ARMS = (
   Arm("ppo_episodic_40", "ppo", "PPO episodic 40 %", (EPISODIC, "ratios=[0.4]"), 0.4),
   Arm("ppo_flat_td_40", "ppo", "PPO flat TD 40 %", (FLAT_TD, "ratios=[0.4]"), 0.4),
   Arm("ppo_learnability_40", "ppo", "PPO learnability 40 %", (LEARNABILITY, "ratios=[0.4]"), 0.4),
+  Arm("ppo_novelty_40", "ppo", "PPO novelty 40 %", (NOVELTY, "ratios=[0.4]"), 0.4),
   Arm("ddpg_baseline", "ddpg", "DDPG baseline", ("starts={buffer: none}", "ratios=null"), 0.0),
   Arm("ddpg_episodic_60", "ddpg", "DDPG episodic 60 %", (EPISODIC, "ratios=[0.6]"), 0.6),
 )
@@ -137,7 +140,8 @@ EXTRA_ARMS = tuple(
   for share in (0.9,)
 )
 ARM = {a.name: a for a in ARMS + EXTRA_ARMS}
-# The dial's own five arms (the default sweep and the README's columns); the others are run by name
+# The dial's own five arms (the default sweep and the README's columns); the others (the learnability and
+# novelty rules, DDPG's replay by origin) are run by name
 DIAL_ARMS = ("ppo_baseline", "ppo_episodic_40", "ppo_flat_td_40", "ddpg_baseline", "ddpg_episodic_60")
 
 

@@ -240,7 +240,9 @@ def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dia
     envs.DIAL_NAMES
   )
   assert dial.family("point_maze_medium_hard") == "point_maze"
-  assert dial.DIAL_ARMS == tuple(a for a in dial.ARM if a != "ppo_learnability_40" and "origin" not in a)
+  assert dial.DIAL_ARMS == tuple(
+    a for a in dial.ARM if a not in ("ppo_learnability_40", "ppo_novelty_40") and "origin" not in a
+  )
   from envs import maze as maze_lib
 
   for maze, horizon in (("point_maze_umaze_hard", 150), ("point_maze_medium_hard", 300)):
@@ -263,6 +265,8 @@ def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dia
     )
     learn = dial.arm_config(maze, dial.ARM["ppo_learnability_40"], 384_000, 6, 7000, 10)
     assert (learn.starts.buffer, learn.starts.horizon, learn.starts.capacity) == ("learnability", horizon, 4096)
+    novelty = dial.arm_config(maze, dial.ARM["ppo_novelty_40"], 384_000, 6, 7000, 10)
+    assert (novelty.starts.buffer, novelty.starts.horizon, novelty.starts.novelty_cell) == ("novelty", horizon, 0.1)
     td3 = dial.arm_config(maze, dial.ARM["ddpg_baseline"], 100_000, 6, 7000, 10)
     assert td3.ddpg.reward_range == (0, 1) and td3.ddpg.clip_target == "reward_range" and td3.ddpg.twin_critics
     assert (td3.eval.every, td3.starts.horizon) == (10000, None)

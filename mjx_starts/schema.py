@@ -26,16 +26,15 @@ def field(default, *, choices=None, low=None, above=None, high=None, doc: str = 
 
 
 def violation(value, *, choices=None, low=None, above=None, high=None) -> Optional[str]:
-  """What is allowed (``"> 0.0"``, ``"a, b"``) when `value` breaks the choices or bounds, else None."""
+  """What is allowed (``"> 0.0"``, ``">= 0.0 and <= 1.0"``, ``"a, b"``) when `value` breaks the choices or
+  bounds, else None; a field with a lower and an upper bound names both, whichever is broken."""
   if choices and value not in choices:
     return ", ".join(map(str, choices))
-  if low is not None and not value >= low:
-    return f">= {low}"
-  if above is not None and not value > above:
-    return f"> {above}"
-  if high is not None and not value <= high:
-    return f"<= {high}"
-  return None
+  bounds = [(low, ">=", lambda b: value >= b), (above, ">", lambda b: value > b), (high, "<=", lambda b: value <= b)]
+  bounds = [(b, op, ok) for b, op, ok in bounds if b is not None]
+  if all(ok(b) for b, _, ok in bounds):
+    return None
+  return " and ".join(f"{op} {b}" for b, op, _ in bounds)
 
 
 def _coerce(key: str, typ, value):

@@ -116,3 +116,9 @@ def test_paper_configs_pin_the_papers_head_and_the_demo_has_the_tanh_one():
   for path in ppo_paths:
     assert yaml.safe_load(open(path))["ppo"].get("distribution") in ("gaussian", "gaussian_raw"), path
   assert config.load("configs/default.yaml").ppo.distribution == "tanh_normal"
+
+
+def test_a_field_with_two_bounds_names_both_whichever_is_broken():
+  for override in ("starts.ratio=1.5", "starts.ratio=-0.5"):
+    with pytest.raises(config.ConfigError, match=r"starts.ratio: got -?[\d.]+; allowed: >= 0.0 and <= 1.0$"):
+      config.load(None, (override,))

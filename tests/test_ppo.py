@@ -111,7 +111,7 @@ def test_tiny_run_learns_and_keeps_the_ratio(sweep_run):
     ("ppo.num_env=3", "ppo.num_env: unknown key; allowed: "),
     ("ppo.num_envs=2.5", "ppo.num_envs: got 2.5; allowed: an integer"),
     ("env=cartpole", "env: got 'cartpole'; allowed: "),
-    ("starts.ratio=1.5", "starts.ratio: got 1.5; allowed: <= 1.0"),
+    ("starts.ratio=1.5", "starts.ratio: got 1.5; allowed: >= 0.0 and <= 1.0"),
     ("starts.ratio=0.2", "starts.ratio: a ratio > 0 needs starts.buffer"),
     ("ppo.distribution=beta", "ppo.distribution: got 'beta'; allowed: gaussian, gaussian_raw, tanh_normal"),
     ("ppo.activation=gelu", "ppo.activation: got 'gelu'; allowed: tanh, swish, relu"),

@@ -1,7 +1,8 @@
 """The hard PointMazes' rows of docs/baseline.md from the runs: per arm, seeds at 90 % greedy success and each
 seed's first evaluation at >= 90 % ("-": never), the censored mean (a seed that never got there counted at
-the budget), final and best success; with an output path, the curves, added to those already there (steps, greedy success per evaluation;
-our runs also their entropy, original-start training success and buffered step share) as JSON.
+the budget), final and best success; with an output path, the curves (steps, greedy success per evaluation;
+our runs also their entropy, original-start training success and buffered step share) as JSON, added to
+the arms already there.
 
   python docs/data/baseline/maze/summarize.py runs/maze docs/data/baseline/maze/curves.json
 

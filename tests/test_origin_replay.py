@@ -137,7 +137,7 @@ def test_vmapped_replays_sample_as_each_alone():
 
 
 def test_options_and_items_are_checked():
-  with pytest.raises(ValueError, match="origin replay buffer share must be <= 1.0, got 1.5"):
+  with pytest.raises(ValueError, match="origin replay buffer share must be >= 0.0 and <= 1.0, got 1.5"):
     origin_replay.make_origin(10, 1.5)
   with pytest.raises(ValueError, match="origin replay buffer capacity must be >= 1, got 0"):
     origin_replay.make_origin(0, 0.5)

@@ -55,7 +55,6 @@ import collections
 import functools
 import math
 import os
-import platform
 import re
 import time
 from typing import Optional
@@ -70,17 +69,6 @@ from mjx_starts.experiments import reproduce, timing
 from mjx_starts.pools import Origin
 
 print = functools.partial(print, flush=True)
-
-
-def _cpu_name() -> str:
-  try:
-    with open("/proc/cpuinfo") as f:
-      for line in f:
-        if line.startswith("model name"):
-          return line.split(":", 1)[1].strip()
-  except OSError:
-    pass
-  return platform.processor() or "unknown"
 
 
 def build(arm: str, seeds: int):
@@ -182,7 +170,7 @@ def isolated(seeds: int, done_rate: float, repeats: int) -> None:
   cfg = reproduce.load_config("fig3_thrower_ppo_episodic", (f"num_seeds={seeds}",))
   n, T = cfg.ppo.num_envs, envs.make(cfg.env).episode_length
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
-  print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}; buffers from {buffers.__file__}")
+  print(f"machine: {timing.cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}; buffers from {buffers.__file__}")
   print(
     f"{cfg.ppo.unroll_length} calls at {seeds} seeds x {n} trajectories of T = {T}, done rate {done_rate}; "
     f"median of {repeats}"
@@ -280,7 +268,7 @@ def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:
   cfg = reproduce.load_config("fig3_thrower_ppo_episodic", ("num_seeds=1",))
   s = cfg.starts
   slots = (s.num_main, 1 + s.num_sub, envs.make(cfg.env).episode_length)
-  print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
+  print(f"machine: {timing.cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
   print(f"store: {slots[0]} classes x {slots[1]} slots x T = {slots[2]} snapshots per seed")
   for seeds in seed_counts:
     fn, args = isolated_program(seeds, "add + sample")
@@ -302,7 +290,7 @@ def time_chunks(seeds: Optional[int], warmup: int, chunks: int, budget_s: float,
   import json
 
   out = {"device": str(jax.devices()[0]), "backend": jax.default_backend(), "jax": jax.__version__, "arms": {}}
-  print(f"device: {out['device']}, jax {jax.__version__}; machine: {_cpu_name()}, {os.cpu_count()} cores")
+  print(f"device: {out['device']}, jax {jax.__version__}; machine: {timing.cpu_name()}, {os.cpu_count()} cores")
   for arm in ("baseline", "episodic"):
     cfg = reproduce.load_config(f"fig3_thrower_ppo_{arm}", () if seeds is None else (f"num_seeds={seeds}",))
     n = cfg.num_seeds
@@ -400,7 +388,7 @@ def main(argv=None) -> int:
   }
   cfg, env, algo, ts, _ = arms["episodic"]
   fill = jnp.mean(jnp.sum(ts.start_buffer.occupied, axis=(1, 2)))
-  print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
+  print(f"machine: {timing.cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
   print(
     f"Figure 3 at {args.seeds} seeds x {cfg.ppo.num_envs} envs x {cfg.ppo.unroll_length} steps per chunk, "
     f"after {args.warmup} warm-up chunks (episodic buffer: {float(fill):.0f} of "

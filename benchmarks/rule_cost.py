@@ -19,7 +19,6 @@ runtime.configure()
 import argparse
 import functools
 import os
-import platform
 import statistics
 import sys
 import time
@@ -32,6 +31,7 @@ sys.path.insert(0, ROOT)
 
 import envs  # noqa: E402
 from mjx_starts import config as config_lib, ppo  # noqa: E402
+from mjx_starts.experiments import timing  # noqa: E402
 
 print = functools.partial(print, flush=True)
 
@@ -47,17 +47,6 @@ RULES = {
   "flat_td_gate": ("starts.ratio_gate=success",),
   "learnability_gate": ("starts.buffer=learnability", "starts.prioritized=false", "starts.ratio_gate=success"),
 }
-
-
-def _cpu_name() -> str:
-  try:
-    with open("/proc/cpuinfo") as f:
-      for line in f:
-        if line.startswith("model name"):
-          return line.split(":", 1)[1].strip()
-  except OSError:
-    pass
-  return platform.processor() or "unknown"
 
 
 def build(rule: str, seeds: int, warmup: int):
@@ -98,7 +87,7 @@ def main(argv=None) -> int:
     print(f"round {i + 1}: " + ", ".join(f"{rule} {ts[-1] * 1e3:.0f} ms" for rule, ts in times.items()))
 
   med = {rule: statistics.median(ts) for rule, ts in times.items()}
-  print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
+  print(f"machine: {timing.cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
   print(f"the demo at ratio 0.4, {args.seeds} seeds x 30 envs x 64 steps x 10 iterations + 1 evaluation per chunk;")
   print(f"median of {args.repeats} rounds after {args.warmup} warm-up chunks")
   print("| rule | ms per chunk | / flat TD | / no buffer |")

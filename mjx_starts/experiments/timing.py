@@ -6,6 +6,7 @@
   nobody else ran, the median what a run of that program sees.
 - `wall_seconds(fn)`: one call timed end to end (compile included), for the wall-clock of a whole
   run.
+- `cpu_name()`: the host CPU's model name, for the machine line a timing is printed with.
 
 Use them to check the speed of your own env inside `lax.scan` (an env can step far slower there than
 from a Python loop).
@@ -13,6 +14,7 @@ from a Python loop).
 
 from __future__ import annotations
 
+import platform
 import statistics
 import time
 from typing import Any, Callable
@@ -53,3 +55,15 @@ def wall_seconds(fn: Callable[[], Any]) -> tuple[float, Any]:
   start = time.perf_counter()
   out = jax.block_until_ready(fn())
   return time.perf_counter() - start, out
+
+
+def cpu_name() -> str:
+  """The CPU's model name (``/proc/cpuinfo``; elsewhere `platform.processor()`, or "unknown")."""
+  try:
+    with open("/proc/cpuinfo") as f:
+      for line in f:
+        if line.startswith("model name"):
+          return line.split(":", 1)[1].strip()
+  except OSError:
+    pass
+  return platform.processor() or "unknown"

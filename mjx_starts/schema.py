@@ -30,11 +30,10 @@ def violation(value, *, choices=None, low=None, above=None, high=None) -> Option
   bounds, else None; a field with a lower and an upper bound names both, whichever is broken."""
   if choices and value not in choices:
     return ", ".join(map(str, choices))
-  bounds = [(low, ">=", lambda b: value >= b), (above, ">", lambda b: value > b), (high, "<=", lambda b: value <= b)]
-  bounds = [(b, op, ok) for b, op, ok in bounds if b is not None]
-  if all(ok(b) for b, _, ok in bounds):
+  ok = (low is None or value >= low) and (above is None or value > above) and (high is None or value <= high)
+  if ok:  # a NaN breaks every bound
     return None
-  return " and ".join(f"{op} {b}" for b, op, _ in bounds)
+  return " and ".join(f"{op} {b}" for b, op in ((low, ">="), (above, ">"), (high, "<=")) if b is not None)
 
 
 def _coerce(key: str, typ, value):

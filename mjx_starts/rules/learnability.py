@@ -53,7 +53,8 @@ class LearnabilityStarts(ScoredStarts):
   def per_rollout(self) -> bool:
     return self.cfg.learn_rescore == "rollout"
 
-  def stored(self, buf):
+  def store(self, buf, items, priorities=None):
+    buf = super().store(buf, items, priorities)
     return {**buf, "probs": self.probabilities(buf)} if self.per_rollout else buf
 
   def draw_probabilities(self, buf):

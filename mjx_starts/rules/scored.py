@@ -4,8 +4,8 @@ proportion to the subclass's `probabilities`. It needs no TD error, so Brax's tr
 
 Its buffer state is ``{"flat": FlatState, **side}``. A subclass gives `init_side` (its arrays), `written`
 (what the slots a write overwrites start with) and `probabilities` ([capacity] per draw); storing, feeding
-and sampling are here. A subclass may cache its draw's probabilities: `stored` refreshes them after a write
-and `draw_probabilities` reads them.
+and sampling are here. A subclass may cache its draw's probabilities: refresh them in `store`, read them in
+`draw_probabilities`.
 """
 
 from __future__ import annotations
@@ -51,11 +51,7 @@ class ScoredStarts(FlatStarts):
     b = jax.tree.leaves(items)[0].shape[0]
     skip, slots = flat_buffer.written_slots(buf["flat"], b, self.cfg.capacity)
     side = self.written(buf, slots, items, skip)
-    return self.stored({**buf, **side, "flat": self.buffer.add(buf["flat"], items)})
-
-  def stored(self, buf):
-    """The buffer state after a write (`store`); a rule that caches its draw probabilities refreshes them."""
-    return buf
+    return {**buf, **side, "flat": self.buffer.add(buf["flat"], items)}
 
   def draw_probabilities(self, buf):
     """[capacity] float32: the probabilities `sample` draws by (default: `probabilities`, fresh)."""

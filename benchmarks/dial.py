@@ -101,6 +101,10 @@ BASES = {
 BUFFER_OVERRIDES = {
   "point_maze": {"point_maze_umaze_hard": ("starts.horizon=150",), "point_maze_medium_hard": ("starts.horizon=300",)},
 }
+# What the novelty arms change per family: FetchReach's cells are of the gripper's offset from the goal
+# (`envs.fetch_reach.FetchReach.cell_position`), 2 cm a side (the goals lie within 15 cm of the start on
+# each axis), hashed into enough counters for the ~3,400 cells of that cube and more.
+NOVELTY_OVERRIDES = {"fetch_reach": ("starts.novelty_cell=0.02", "starts.novelty_buckets=65536")}
 EPISODIC = "starts={buffer: episodic, num_main: 100, num_sub: 10, start_after: 10000}"
 FLAT_TD = "starts={buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}"
 # The learnability rule (docs/rules.md) with its defaults, storing as the flat buffer does
@@ -128,7 +132,8 @@ ARMS = (
   Arm("ddpg_episodic_60", "ddpg", "DDPG episodic 60 %", (EPISODIC, "ratios=[0.6]"), 0.6),
 )
 # Beyond the dial's five (run only when --arms names them; the table lists them, the summary, figure and
-# estimate do not): DDPG's episodic arm with the replay by origin (`ddpg.origin_share`, docs/rules.md).
+# estimate do not): DDPG's episodic arm with the replay by origin (`ddpg.origin_share`, docs/rules.md), and
+# DDPG with the learnability and novelty rules.
 EXTRA_ARMS = tuple(
   Arm(
     f"ddpg_episodic_60_origin{round(100 * share)}",
@@ -138,6 +143,10 @@ EXTRA_ARMS = tuple(
     0.6,
   )
   for share in (0.9,)
+) + (
+  # DDPG with the learnability and novelty rules at the episodic arm's 60 % (docs/rules.md)
+  Arm("ddpg_learnability_60", "ddpg", "DDPG learnability 60 %", (LEARNABILITY, "ratios=[0.6]"), 0.6),
+  Arm("ddpg_novelty_60", "ddpg", "DDPG novelty 60 %", (NOVELTY, "ratios=[0.6]"), 0.6),
 )
 ARM = {a.name: a for a in ARMS + EXTRA_ARMS}
 # The dial's own five arms (the default sweep and the README's columns); the others (the learnability and
@@ -157,6 +166,8 @@ def arm_config(setting: str, arm: Arm, budget: int, seeds: int, first_seed: int,
   """The run config of `arm` at `setting`: its agent's base config with the arm's start buffer."""
   path, base_overrides = BASES[family(setting)][arm.agent]
   buffer_overrides = BUFFER_OVERRIDES.get(family(setting), {}).get(setting, ()) if arm.ratio > 0 else ()
+  if NOVELTY in arm.overrides:
+    buffer_overrides += NOVELTY_OVERRIDES.get(family(setting), ())
   overrides = (
     *base_overrides,
     *arm.overrides,

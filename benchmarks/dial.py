@@ -101,10 +101,6 @@ BASES = {
 BUFFER_OVERRIDES = {
   "point_maze": {"point_maze_umaze_hard": ("starts.horizon=150",), "point_maze_medium_hard": ("starts.horizon=300",)},
 }
-# What the novelty arms change per family: FetchReach's cells are of the gripper's offset from the goal
-# (`envs.fetch_reach.FetchReach.cell_position`), 2 cm a side (the goals lie within 15 cm of the start on
-# each axis), hashed into enough counters for the ~3,400 cells of that cube and more.
-NOVELTY_OVERRIDES = {"fetch_reach": ("starts.novelty_cell=0.02", "starts.novelty_buckets=65536")}
 EPISODIC = "starts={buffer: episodic, num_main: 100, num_sub: 10, start_after: 10000}"
 FLAT_TD = "starts={buffer: flat, horizon: 25, prioritized: true, capacity: 4096, store_every: 4}"
 # The learnability rule (docs/rules.md) with its defaults, storing as the flat buffer does
@@ -166,8 +162,6 @@ def arm_config(setting: str, arm: Arm, budget: int, seeds: int, first_seed: int,
   """The run config of `arm` at `setting`: its agent's base config with the arm's start buffer."""
   path, base_overrides = BASES[family(setting)][arm.agent]
   buffer_overrides = BUFFER_OVERRIDES.get(family(setting), {}).get(setting, ()) if arm.ratio > 0 else ()
-  if NOVELTY in arm.overrides:
-    buffer_overrides += NOVELTY_OVERRIDES.get(family(setting), ())
   overrides = (
     *base_overrides,
     *arm.overrides,

@@ -140,14 +140,6 @@ class FetchReach(ReachBase):
     """The gripper position ``[3]`` (world frame) of `data`'s ``qpos``: the slides move it without rotation."""
     return (self._origin + data.qpos[:3]).astype(jnp.float32)
 
-  def cell_position(self, data) -> jax.Array:
-    """``[..., 3]``: the coordinates of the novelty rule's cells (`mjx_starts.rules.novelty`), the gripper's
-    offset from the goal (the goal mocap body), of an ``mjx.Data`` or a snapshot's data dict. Cells of
-    the offset put the rarely visited cells next to the goal, so novelty restarts near it before anything
-    has touched it; cells of the gripper's position alone cannot, since the goal moves every episode."""
-    qpos, mocap = (data["qpos"], data["mocap_pos"]) if isinstance(data, dict) else (data.qpos, data.mocap_pos)
-    return (self._origin + qpos[..., :3] - mocap[..., 0, :]).astype(jnp.float32)
-
   # --- what ReachBase asks of the arm
   def _initial_data(self) -> mjx.Data:
     return mjx.forward(self.sys, mjx.make_data(self.sys))

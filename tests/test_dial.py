@@ -270,10 +270,5 @@ def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dia
     td3 = dial.arm_config(maze, dial.ARM["ddpg_baseline"], 100_000, 6, 7000, 10)
     assert td3.ddpg.reward_range == (0, 1) and td3.ddpg.clip_target == "reward_range" and td3.ddpg.twin_critics
     assert (td3.eval.every, td3.starts.horizon) == (10000, None)
-  # FetchReach's novelty arms: 2 cm cells of the gripper's offset from the goal; the other families' 0.1
-  for arm in ("ppo_novelty_40", "ddpg_novelty_60"):
-    reach = dial.arm_config("fetch_reach_r007", dial.ARM[arm], 40_000, 6, 3000, 10).starts
-    assert (reach.buffer, reach.novelty_cell, reach.novelty_buckets) == ("novelty", 0.02, 65536)
-  assert dial.arm_config("fetch_reach_r007", dial.ARM["ppo_flat_td_40"], 40_000, 6, 3000, 10).starts.novelty_cell == 0.1
   # the dial's own settings keep the demo's horizon of 25
   assert dial.arm_config("point_mass_far_d40", dial.ARM["ppo_flat_td_40"], 40_000, 6, 3000, 10).starts.horizon == 25

@@ -108,19 +108,6 @@ def test_snapshot_restore_bit_exact(env, fns):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_novelty_cells_are_of_the_gripper_offset_from_the_goal(env, fns):
-  """`cell_position` of a state and of its snapshot's data dict: the observation's gripper minus its goal."""
-  reset, _, rollout = fns
-  s, _ = rollout(reset(jax.random.split(jax.random.PRNGKey(11), N)), _actions(jax.random.PRNGKey(12)))
-  obs = np.asarray(s.obs)
-  want = obs[:, :3] - obs[:, 10:13]
-  np.testing.assert_allclose(np.asarray(env.cell_position(s.pipeline_state)), want, atol=1e-6)
-  snap = snapshot.take(env, s)
-  got = env.cell_position(dict(snap.data))
-  np.testing.assert_array_equal(np.asarray(got), np.asarray(env.cell_position(s.pipeline_state)))
-  assert np.abs(want).max() > 0.01  # offsets of centimetres: the cells separate them
-
-
 def test_blocked_gripper_ignores_the_finger_action(env):
   """a[3] = +1 and -1 give bit-identical trajectories; the finger entries of the observation read 0, as
   Gym's pinned fingers do (its layout: grip 0:3, fingers 3:5, grip velocity x dt 5:8, fingers 8:10)."""

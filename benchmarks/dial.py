@@ -143,6 +143,21 @@ EXTRA_ARMS = tuple(
   # DDPG with the learnability and novelty rules at the episodic arm's 60 % (docs/rules.md)
   Arm("ddpg_learnability_60", "ddpg", "DDPG learnability 60 %", (LEARNABILITY, "ratios=[0.6]"), 0.6),
   Arm("ddpg_novelty_60", "ddpg", "DDPG novelty 60 %", (NOVELTY, "ratios=[0.6]"), 0.6),
+  # learnability with the success-gated ratio (rules/success_gate.py, its defaults)
+  Arm(
+    "ppo_learnability_40_gate",
+    "ppo",
+    "PPO learnability 40 % + success gate",
+    (LEARNABILITY, "ratios=[0.4]", "starts.ratio_gate=success"),
+    0.4,
+  ),
+  Arm(
+    "ddpg_learnability_60_gate",
+    "ddpg",
+    "DDPG learnability 60 % + success gate",
+    (LEARNABILITY, "ratios=[0.6]", "starts.ratio_gate=success"),
+    0.6,
+  ),
 )
 ARM = {a.name: a for a in ARMS + EXTRA_ARMS}
 # The dial's own five arms (the default sweep and the README's columns); the others (the learnability and

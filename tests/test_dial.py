@@ -254,7 +254,15 @@ def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dia
       19200,
       16,
     )
-    assert (base.ppo.distribution, base.ppo.entropy_coef, base.ppo.num_envs) == ("tanh_normal", 0.05, 30)
+    p = base.ppo  # the maze PPO: the demo's with Brax PPO's optimizer choices and entropy 0.02
+    assert (p.distribution, p.entropy_coef, p.num_envs, p.clip_eps, p.max_grad_norm) == (
+      "tanh_normal",
+      0.02,
+      30,
+      0.3,
+      None,
+    )
+    assert (p.adam_eps, p.kernel_init) == (1e-8, "lecun_uniform")
     assert maze_lib.EPISODE_LENGTH[maze.split("_")[2]] == 2 * horizon
     flat = dial.arm_config(maze, dial.ARM["ppo_flat_td_40"], 384_000, 6, 7000, 10)
     assert (flat.starts.buffer, flat.starts.prioritized, flat.starts.horizon, flat.ratios) == (

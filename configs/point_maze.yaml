@@ -1,0 +1,21 @@
+# The hard PointMazes (envs/point_maze.py; docs/baseline.md): Gymnasium-Robotics' sparse PointMaze with a
+# fixed start and goal cell, 300 steps a UMaze episode (600 on Medium: `env=point_maze_medium_hard`).
+# One vmapped program runs 6 seeds x 2 arms: ratio 0 (the baseline) and 40 % of the 30 env slots
+# restarting from the learnability rule's buffer (docs/rules.md), each buffered start running half an
+# episode (horizon 150; 300 on Medium). PPO: the demo's (configs/default.yaml: 10 epochs of 30 minibatches
+# of 64 per rollout of 1,920 steps, lr 1e-3, Brax's tanh-normal head) with Brax PPO's optimizer choices and
+# its entropy bonus: clip 0.3, no gradient clipping, Adam eps 1e-8, LeCun-uniform init, entropy 0.02. On
+# the hard UMaze's tuning seeds 5000-5005 that reached 90 % on 6/6 where the demo's settings reached 0/6
+# (entropy 0.05; 0.02 alone 2/6; each of the four alone at 0.02 1/6 to 3/6). On the demo's 50-step
+# episodes the same choices lost (0/6 and 1/6 against 3/6 on its tuning seeds), so the demo keeps its own.
+name: point_maze
+env: point_maze_umaze_hard
+agent: ppo
+total_steps: 384000
+num_seeds: 6
+ratios: [0.0, 0.4]
+eval: {every: 19200, episodes: 16}
+ppo: {num_envs: 30, unroll_length: 64, num_minibatches: 30, update_epochs: 10, learning_rate: 0.001,
+      entropy_coef: 0.02, distribution: tanh_normal, clip_eps: 0.3, max_grad_norm: null, adam_eps: 1.0e-8,
+      kernel_init: lecun_uniform}
+starts: {buffer: learnability, horizon: 150, capacity: 4096, store_every: 4}

@@ -115,7 +115,7 @@ TASKS = {
       43,
       restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
     )
-    for setting in ("point_mass_far_d40", "point_mass_far_d50")
+    for setting in ("point_mass_far_d22", "point_mass_far_d30", "point_mass_far_d40", "point_mass_far_d50")
   },
   # The hard PointMazes (docs/baseline.md, the strongest-baseline table): the demo's PPO at the maze's episode
   # length, at the dial's maze budget and evaluation interval (every 19,200 steps: `benchmarks/dial.py`'s

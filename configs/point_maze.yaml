@@ -6,8 +6,9 @@
 # of 64 per rollout of 1,920 steps, lr 1e-3, Brax's tanh-normal head) with Brax PPO's optimizer choices and
 # its entropy bonus: clip 0.3, no gradient clipping, Adam eps 1e-8, LeCun-uniform init, entropy 0.02. On
 # the hard UMaze's tuning seeds 5000-5005 that reached 90 % on 6/6 where the demo's settings reached 0/6
-# (entropy 0.05; 0.02 alone 2/6; each of the four alone at 0.02 1/6 to 3/6). On the demo's 50-step
-# episodes the same choices lost (0/6 and 1/6 against 3/6 on its tuning seeds), so the demo keeps its own.
+# (entropy 0.05; at 0.02 alone 2/6, with no gradient clipping alone 1/6, LeCun init alone 3/6, clip 0.3 and
+# Adam eps 1e-8 alone 3/6). On the demo's 50-step episodes the same choices lost (0/6 at entropy 0.02 and
+# 1/6 at 0.05, against 3/6 on its tuning seeds), so the demo keeps its own.
 name: point_maze
 env: point_maze_umaze_hard
 agent: ppo

@@ -7,7 +7,7 @@
 # rollout of 1,920 steps, lr 1e-3, entropy 0.05, and Brax's policy head (a tanh-squashed normal, scale
 # softplus(net) + 0.001), not the paper's clipped Gaussian with a free log-std (config.PPO's default, which
 # the paper's configs keep): the best of five candidates on tuning seeds. Without a buffer it now reaches
-# the goal on about as many seeds as Brax's own PPO (fresh seeds: 4/12 against Brax's 5/12), the Gaussian
+# the goal on as many seeds as Brax's own PPO (fresh seeds 7000-7023: 13/24 each), the Gaussian
 # head on none; with the buffer 4/6 against our baseline's 1/6 (docs/baseline.md). Seeds 0-4 on the 2-core
 # AMD EPYC: buffer 5/5 at 100 %, baseline 3/5.
 name: default

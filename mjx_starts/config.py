@@ -56,6 +56,7 @@ class PPO:
   )
   init_log_std: float = field(0.0, doc="gaussian and gaussian_raw only")
   normalize_obs: bool = field(True)
+  obs_clip: float = field(10.0, above=0.0, doc="normalised observations clipped to +-obs_clip (Baselines; Brax: none)")
   obs_stats_update: str = field(
     "after",
     choices=("after", "before"),

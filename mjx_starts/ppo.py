@@ -139,7 +139,7 @@ def _networks(p, env) -> _Nets:
   value = Value(value_hidden, p.activation, p.kernel_init)
   clip = [] if p.max_grad_norm is None else [optax.clip_by_global_norm(p.max_grad_norm)]
   optimizer = optax.chain(*clip, optax.adam(p.learning_rate, eps=p.adam_eps))
-  obs_norm = normalize.make(p.normalize_obs)
+  obs_norm = normalize.make(p.normalize_obs, clip=p.obs_clip)
 
   def act(params, stats, obs, key, deterministic=False):
     loc, scale = policy.apply(params["policy"], obs_norm.apply(stats, obs))

@@ -121,7 +121,7 @@ class _Nets(NamedTuple):
   value: Any
   dist: Any  # distributions.get(ppo.distribution)
   optimizer: Any
-  obs_norm: Any  # normalize.make(ppo.normalize_obs)
+  obs_norm: Any  # normalize.make(ppo.normalize_obs, clip=ppo.obs_clip)
   act: Any  # act(params, obs_stats, obs, key, deterministic=False) -> action
   init: Any  # init(k_policy, k_value) -> {'params', 'opt_state'}
 

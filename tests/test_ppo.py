@@ -238,3 +238,22 @@ def test_brax_parity_options_train_one_chunk():
   for k, v in m.items():
     assert np.isfinite(np.asarray(v)).all(), k
   assert 1e-3 < float(m["policy_scale"]) < 2.0
+
+
+def test_obs_clip_bounds_the_normalised_observations():
+  """`ppo.obs_clip` (default 10, as Baselines) clips what the networks see; a huge one is Brax's unclipped
+  normalisation. The config refuses a bound that is not positive, naming the field."""
+  from mjx_starts import normalize
+
+  env = envs.make("point_mass")
+  stats = normalize.update(normalize.init(env.observation_size), jnp.zeros((4, env.observation_size)))
+  far = jnp.full((1, env.observation_size), 1e3)
+  for clip, want in ((10.0, 10.0), (2.5, 2.5), (1e6, None)):
+    p = config.load(None, (f"ppo.obs_clip={clip}",)).ppo
+    got = np.asarray(ppo._networks(p, env).obs_norm.apply(stats, far))
+    if want is None:
+      assert got.min() > 1e5  # 1e3 / sqrt(1e-8) = 1e7, bounded only at 1e6
+    else:
+      np.testing.assert_array_equal(got, np.full_like(got, want))
+  with pytest.raises(config.ConfigError, match="ppo.obs_clip"):
+    config.load(None, ("ppo.obs_clip=0",))

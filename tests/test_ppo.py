@@ -10,7 +10,7 @@ import pytest
 from tiny import PPO as TINY
 
 import envs
-from mjx_starts import checkpoint, config, distributions, ppo, runner
+from mjx_starts import checkpoint, config, distributions, normalize, ppo, runner
 
 
 def test_gae_bootstraps_truncations_and_cuts_terminations():
@@ -243,8 +243,6 @@ def test_brax_parity_options_train_one_chunk():
 def test_obs_clip_bounds_the_normalised_observations():
   """`ppo.obs_clip` (default 10, as Baselines) clips what the networks see; a huge one is Brax's unclipped
   normalisation. The config refuses a bound that is not positive, naming the field."""
-  from mjx_starts import normalize
-
   env = envs.make("point_mass")
   stats = normalize.update(normalize.init(env.observation_size), jnp.zeros((4, env.observation_size)))
   far = jnp.full((1, env.observation_size), 1e3)

@@ -5,6 +5,8 @@ against the baseline arm's, as a ratio in one process, and the episodic overhead
     python benchmarks/episodic_cost.py --isolated [--seeds 4] [--done-rate 0.08]
     python benchmarks/episodic_cost.py --hlo [--hlo-seeds 4,8,16] [--hlo-chunk --seeds 4]
     python benchmarks/episodic_cost.py --time-chunks [--seeds N] [--chunks 400] [--budget-s 150] [--json F]
+        [--profile N] [--hlo-out DIR]
+    python benchmarks/episodic_cost.py --census DIR/episodic_chunk.hlo.txt.gz --seeds 168
 
 Both arms are `configs/paper/fig3_thrower_ppo_{baseline,episodic}.yaml` (80 envs x 25 steps per
 iteration, one iteration and one evaluation per chunk) at `--seeds` seeds vmapped, on one device. Each is
@@ -39,6 +41,10 @@ optimized HLO: while loops, sorts, the bytes of the copies and selects of store-
 and the ops per round of each data-dependent loop with 20 or more (on a GPU, roughly kernel launches).
 A store-sized copy or select inside the per-step loop is a pass over the whole store at every env step.
 
+`--time-chunks --profile N` then runs N more chunks of each arm under `jax.profiler` and prints where the
+device time goes, by HLO instruction (`mjx_starts.experiments.profile`); `--hlo-out DIR` writes each chunk's
+optimized HLO there, whose `metadata={op_name=...}` maps an instruction back to its JAX source.
+
 `--time-chunks` is the GPU check (`bash benchmarks/gpu/run.sh fig3-chunks`): each arm at its config's
 seed count (144 and 168; `--seeds N`: both at N) jitted as the runner does (vmapped, state donated),
 trained chunk after chunk from its start: `--warmup` chunks untimed (the first compiles), then chunks
@@ -53,6 +59,7 @@ runtime.configure()
 import argparse
 import collections
 import functools
+import gzip
 import math
 import os
 import re
@@ -65,7 +72,7 @@ import numpy as np
 
 import envs
 from mjx_starts import ppo, restarts, rollout
-from mjx_starts.experiments import reproduce, timing
+from mjx_starts.experiments import profile, reproduce, timing
 from mjx_starts.pools import Origin
 
 print = functools.partial(print, flush=True)
@@ -285,8 +292,32 @@ def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:
       print(f"      (compiled in {time.perf_counter() - t0:.0f} s)")
 
 
-def time_chunks(seeds: Optional[int], warmup: int, chunks: int, budget_s: float, json_path: Optional[str]) -> dict:
-  """Both arms' chunks timed one by one at Figure 3's size (see the module docstring)."""
+def census_file(path: str, seeds: int) -> None:
+  """`hlo_census`'s store-sized copies and selects of an optimized HLO text file (gzipped or not), for
+  Figure 3's store at `seeds` seeds."""
+  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", ("num_seeds=1",))
+  m, w, T = cfg.starts.num_main, 1 + cfg.starts.num_sub, envs.make(cfg.env).episode_length
+  with (gzip.open if path.endswith(".gz") else open)(path, "rt") as f:
+    census = hlo_census(f.read(), lambda d: d[:4] == (seeds, m, w, T) or d[:3] == (seeds, m * w, T))
+  print(f"{path}: {census['ops']['copy']} copies")
+  for (op, where), n in sorted(census["store"].items()):
+    print(f"  store-sized {op:<6} in loops [{where}]: {n / 1e6:9.1f} MB")
+  if not census["store"]:
+    print("  store-sized copy/select: none")
+
+
+def time_chunks(
+  seeds: Optional[int],
+  warmup: int,
+  chunks: int,
+  budget_s: float,
+  json_path: Optional[str],
+  profile_calls: int = 0,
+  hlo_out: Optional[str] = None,
+) -> dict:
+  """Both arms' chunks timed one by one at Figure 3's size (see the module docstring); with `profile_calls`,
+  that many more chunks of each arm under the profiler (`mjx_starts.experiments.profile`); with `hlo_out`, each
+  chunk's optimized HLO there (`<arm>_chunk.hlo.txt.gz`)."""
   import json
 
   out = {"device": str(jax.devices()[0]), "backend": jax.default_backend(), "jax": jax.__version__, "arms": {}}
@@ -296,8 +327,14 @@ def time_chunks(seeds: Optional[int], warmup: int, chunks: int, budget_s: float,
     n = cfg.num_seeds
     algo = ppo.make(cfg, envs.make(cfg.env))
     ts = jax.jit(jax.vmap(algo.init))(jnp.stack([jax.random.PRNGKey(i) for i in range(n)]))
-    chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
-    first, (ts, _) = timing.wall_seconds(lambda ts=ts: chunk(ts))
+    t0 = time.perf_counter()
+    chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0).lower(ts).compile()
+    ts, _ = jax.block_until_ready(chunk(ts))
+    first = time.perf_counter() - t0
+    if hlo_out:  # the optimized program, to map a profile's instructions to their JAX source (op_name)
+      os.makedirs(hlo_out, exist_ok=True)
+      with gzip.open(os.path.join(hlo_out, f"{arm}_chunk.hlo.txt.gz"), "wt") as f:
+        f.write(chunk.as_text())
     for _ in range(warmup - 1):
       ts, _ = chunk(ts)
     jax.block_until_ready(ts)
@@ -311,6 +348,16 @@ def time_chunks(seeds: Optional[int], warmup: int, chunks: int, budget_s: float,
       "median_s": float(q[1]), "p10_s": float(q[0]), "p90_s": float(q[2]), "mean_s": float(np.mean(times)),
       "steps_at_end": int(np.asarray(metrics["steps"])[0]),
     }  # fmt: skip
+    if profile_calls:
+      box = [ts]
+
+      def one():
+        box[0], m = chunk(box[0])
+        return m
+
+      res["profile"] = profile.attach_sources(profile.device_profile(one, profile_calls), chunk.as_text())
+      ts = box[0]
+      print(profile.format_summary(f"  profile, {arm}", res["profile"]))
     if arm == "episodic":
       res["buffer_slots_filled"] = float(jnp.mean(jnp.sum(ts.start_buffer.occupied, axis=(1, 2))))
     out["arms"][arm] = res
@@ -348,6 +395,9 @@ def main(argv=None) -> int:
   ap.add_argument("--chunks", type=int, default=400, help="--time-chunks: at most this many timed chunks per arm")
   ap.add_argument("--budget-s", type=float, default=150, help="--time-chunks: at most this many seconds of them")
   ap.add_argument("--json", help="--time-chunks: write the result here")
+  ap.add_argument("--census", help="only read an optimized HLO file (`--hlo-out`'s .hlo.txt.gz) at --seeds seeds")
+  ap.add_argument("--profile", type=int, default=0, help="--time-chunks: this many more chunks per arm profiled")
+  ap.add_argument("--hlo-out", help="--time-chunks: write each chunk's optimized HLO (gzipped text) into this folder")
   args = ap.parse_args(argv)
   if args.compare:
     a, b = (np.load(f) for f in args.compare)
@@ -359,9 +409,12 @@ def main(argv=None) -> int:
     print(f"{len(a.files)} arrays ({episodic} of the episodic arm), {len(diff)} differ {diff[:5]}")
     return int(bool(diff))
   if args.time_chunks:
-    time_chunks(args.seeds, max(1, args.warmup), args.chunks, args.budget_s, args.json)
+    time_chunks(args.seeds, max(1, args.warmup), args.chunks, args.budget_s, args.json, args.profile, args.hlo_out)
     return 0
   args.seeds = 4 if args.seeds is None else args.seeds
+  if args.census:
+    census_file(args.census, args.seeds)
+    return 0
   if args.hlo:
     hlo([int(x) for x in args.hlo_seeds.split(",") if x], args.seeds if args.hlo_chunk else None)
     return 0

@@ -363,10 +363,8 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
     return flat.reshape(stored.shape)
 
   target = jnp.where(written, dest, past_end + jnp.arange(k, dtype=jnp.int32))
-  out = {
-    "rewards": scatter(state.rewards, target, rows["rewards"]),
-    "prefix": scatter(state.prefix, target, rows["prefix"]),
-  }
+  new_rewards, new_prefix = _materialized((rows["rewards"], rows["prefix"]))
+  out = {"rewards": scatter(state.rewards, target, new_rewards), "prefix": scatter(state.prefix, target, new_prefix)}
 
   w = min(ROWS_PER_PASS, k)
   num_written = jnp.sum(written.astype(jnp.int32))
@@ -387,14 +385,23 @@ def _store(state: EpisodicState, rows: dict, states: PyTree, order: jax.Array, d
     def splice(stored, own):
       own = own[order[e][:, None], own_position].astype(stored.dtype)  # [w, T, ...]
       select = from_parent.reshape(from_parent.shape + (1,) * (own.ndim - 2))
-      return scatter(stored, tgt, jnp.where(select, stored[parent], own))
+      return jnp.where(select, stored[parent], own)
 
-    return jax.tree.map(splice, stored_states, states)
+    new_rows = _materialized(jax.tree.map(splice, stored_states, states))
+    return jax.tree.map(lambda stored, new: scatter(stored, tgt, new), stored_states, new_rows)
 
   inputs = ({"start": rows["start"], "parent": rows["parent"]}, states, order, dest, writers, num_written)
   first = one_pass(state.states, inputs, jnp.int32(0))
   out["states"] = _more_passes(0)(one_pass, first, inputs, w)
   return out
+
+
+def _materialized(rows):
+  """`rows` unchanged, computed in full before anything that uses them: the rows a scatter writes into the
+  store, when they were read from that store (a sub's prefix from its parent). Without the barrier XLA's GPU
+  backend fuses that read into the scatter, which then cannot write in place: it copied the whole store
+  (5.9 GB at Figure 3's 168 seeds) at every env step and every pass. The values are the same bits."""
+  return jax.lax.optimization_barrier(rows)
 
 
 @functools.lru_cache(maxsize=None)

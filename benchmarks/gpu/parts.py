@@ -186,7 +186,8 @@ def figure(part: Part, fam: str, arms: tuple):
 def fig3_chunks(part: Part):
   """episodic_cost.py --time-chunks: both arms of Figure 3 at their seed counts (SEEDS=N: both at N), chunks
   timed one by one after CHUNK_WARMUP untimed ones, at most CHUNKS (default 400) or the seconds the deadline
-  leaves each arm (at most CHUNK_BUDGET_S, default 150; ~90 s per arm kept for its compile)."""
+  leaves each arm (at most CHUNK_BUDGET_S, default 150; ~90 s per arm kept for its compile). PROFILE=N: then N
+  chunks of each arm under the profiler (`--profile`), the optimized HLO of both chunks into `hlo/`."""
   js = os.path.join(part.dir, "fig3_chunks.json")
   if os.path.exists(js):
     os.remove(js)
@@ -198,6 +199,8 @@ def fig3_chunks(part: Part):
     cmd += ["--warmup", os.environ.get("CHUNK_WARMUP", "10"), "--chunks", os.environ.get("CHUNKS", "400")]
     cmd += ["--budget-s", str(max(10, round(per_arm)))]
     cmd += ["--seeds", os.environ["SEEDS"]] if os.environ.get("SEEDS") else []
+  if os.environ.get("PROFILE"):  # N more chunks per arm under the profiler, and the chunks' optimized HLO
+    cmd += ["--profile", os.environ["PROFILE"], "--hlo-out", os.path.join(part.dir, "hlo")]
   part.cmd(cmd)
   part.result = read_json(js, {})
   return part.finish()

@@ -14,15 +14,9 @@ first trained `--warmup` chunks, so that the episodic buffer is filled and the e
 step (buffered starts run T - t steps), as in a run; then `jax.jit(jax.vmap(chunk))` of that state is
 timed (`mjx_starts.experiments.timing.median_seconds`, compile excluded).
 
-Components, each the 25-step rollout of one chunk (`rollout.collect` of the episodic arm's restarter,
-random actions, from the warmed-up state) with one part of the episodic buffer's work taken out:
-
-- recording: writing each step's snapshot and reward into the envs' trajectories;
-- add_trajectories: offering the finished ones to the buffer (admission, replacement, copying);
-- sample + restore: drawing `refresh` starts from the buffer each step and restoring them into the
-  Thrower's `mjx.Data` (`snapshot.restore`, one `mjx.forward` each);
-- rest: what the episodic arm's rollout costs beyond the baseline's with all three taken out (the
-  buffered pool's bookkeeping).
+Where the episodic overhead goes: `--time-chunks --profile N` (the device's top ops, each with its JAX
+source; on a GPU the question that matters). The rollout-by-component differences this script printed
+before the start rules moved recording and sampling into `mjx_starts.rules` were removed with them.
 
 `--isolated` times the buffer's own calls alone instead, with no training and no env steps: 25 calls
 of `add_trajectories` (a batch of 80 Thrower trajectories of random content, each ended with
@@ -71,9 +65,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from mjx_starts import ppo, restarts, rollout
+from mjx_starts import ppo, restarts
 from mjx_starts.experiments import profile, reproduce, timing
-from mjx_starts.pools import Origin
 
 print = functools.partial(print, flush=True)
 
@@ -86,39 +79,6 @@ def build(arm: str, seeds: int):
   init = jax.jit(jax.vmap(algo.init))
   chunk = jax.jit(jax.vmap(algo.chunk))
   return cfg, env, algo, init(keys), chunk
-
-
-class _NoRecord(restarts.Restarter):
-  """The episodic restarter without trajectory recording (and so without adding)."""
-
-  def record(self, state, pre, reward, done, buffer_state):
-    steps = state.steps + 1
-    return state.replace(steps=steps, ep_return=state.ep_return + reward), buffer_state
-
-
-class _NoSample(restarts.Restarter):
-  """The episodic restarter whose buffered pool is refilled with the fresh original starts (no draw, no restore)."""
-
-  def _sample_buffered(self, key, buffer_state, template):
-    k = self.refresh
-    return template, jnp.zeros(k, jnp.int32), jnp.full(k, self.T, jnp.int32), Origin.original(k)
-
-
-class _Bare(_NoRecord, _NoSample):
-  pass
-
-
-def rollout_fn(restarter, length: int, action_size: int):
-  """jit(vmap(collect)) of `length` steps under uniform random actions."""
-
-  def act(obs, k):
-    return jax.random.uniform(k, (obs.shape[0], action_size), minval=-1.0, maxval=1.0), {}
-
-  def run(rs, buf, steps, ratio, key):
-    rs, buf, steps, tr = rollout.collect(restarter, act, rs, buf, steps, ratio, key, length)
-    return rs, buf, tr["done"].sum()
-
-  return jax.jit(jax.vmap(run))
 
 
 def isolated_program(seeds: int, mode: str, done_rate: float = 0.08):
@@ -381,7 +341,6 @@ def main(argv=None) -> int:
   ap.add_argument("--seeds", type=int, default=None, help="seeds vmapped (default 4; --time-chunks: the configs')")
   ap.add_argument("--warmup", type=int, default=4, help="chunks trained before timing (fills the buffer)")
   ap.add_argument("--repeats", type=int, default=5, help="timed calls per measurement (the median is reported)")
-  ap.add_argument("--no-components", action="store_true", help="only the two chunks")
   ap.add_argument("--isolated", action="store_true", help="only the buffer's calls, alone (no training)")
   ap.add_argument("--done-rate", type=float, default=0.08, help="--isolated: share of the batch that ended")
   ap.add_argument(
@@ -450,43 +409,6 @@ def main(argv=None) -> int:
   print(f"  chunk, baseline arm   {times['baseline'] * 1e3:9.1f} ms")
   print(f"  chunk, episodic arm   {times['episodic'] * 1e3:9.1f} ms")
   print(f"  ratio episodic / baseline: {times['episodic'] / times['baseline']:.2f}x")
-  if args.no_components:
-    return 0
-
-  p = cfg.ppo
-  L = p.unroll_length
-  base_cfg, base_env, _, base_ts, _ = arms["baseline"]
-  base_r, _ = restarts.make(base_cfg.starts, base_env, p.num_envs)
-  epi_r, buffer = restarts.make(cfg.starts, env, p.num_envs)
-  no_add = buffer._replace(add_trajectories=lambda state, trajs: state)
-  variants = {
-    "baseline": (base_r, base_ts),
-    "episodic": (epi_r, ts),
-    "no add_trajectories": (restarts.Restarter(env, cfg.starts, p.num_envs, no_add), ts),
-    "no recording": (_NoRecord(env, cfg.starts, p.num_envs, buffer), ts),
-    "no sample + restore": (_NoSample(env, cfg.starts, p.num_envs, buffer), ts),
-    "none of the three": (_Bare(env, cfg.starts, p.num_envs, buffer), ts),
-  }
-  keys = jnp.stack([jax.random.PRNGKey(100 + s) for s in range(args.seeds)])
-  roll = {}
-  for name, (r, state) in variants.items():
-    fn = rollout_fn(r, L, env.action_size)
-    args_ = (state.restarts, state.start_buffer, state.steps, state.ratio, keys)
-    roll[name] = timing.median_seconds(fn, lambda a=args_: a, args.repeats)
-  dones = float(jnp.mean(rollout_fn(epi_r, L, env.action_size)(*args_)[2]))
-  print(f"\n  rollout of one chunk ({L} steps, random actions; {dones:.0f} episodes end in it per seed):")
-  for name, t in roll.items():
-    print(f"    {name:<22} {t * 1e3:9.1f} ms")
-  parts = {
-    "recording": roll["no add_trajectories"] - roll["no recording"],
-    "add_trajectories": roll["episodic"] - roll["no add_trajectories"],
-    "sample + restore": roll["episodic"] - roll["no sample + restore"],
-    "rest": roll["none of the three"] - roll["baseline"],
-  }
-  extra = times["episodic"] - times["baseline"]
-  print(f"\n  episodic overhead per chunk: {extra * 1e3:.1f} ms; by component (rollout differences):")
-  for name, t in parts.items():
-    print(f"    {name:<22} {t * 1e3:9.1f} ms  ({t / times['baseline']:6.1%} of the baseline chunk)")
   return 0
 
 

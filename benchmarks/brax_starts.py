@@ -156,6 +156,28 @@ TASKS = {
     17,
     restarts.Config(buffer="episodic", ratio=0.5, num_main=100, num_sub=10, start_after=1000),
   ),
+  # The strongest-baseline table's SAC column (docs/baseline.md): the dial's settings at the dial's DDPG budget
+  # (80,000 steps, an evaluation every 5,000), the hard PointMazes at their TD3 budget; the buffer arm the
+  # flat uniform one of the PPO tasks above (Brax's SAC keeps no TD errors for the env either), at 37.5 %:
+  # 6 of SAC's 16 envs (40 % is no whole number of them).
+  **{
+    f"sac_{setting}": (
+      "sac",
+      setting,
+      dict(SAC, episode_length=length),
+      80_000,
+      17,
+      restarts.Config(buffer="flat", ratio=0.375, horizon=length // 2, capacity=4096, store_every=4),
+    )
+    for setting, length in (
+      ("point_mass_far_d22", 50),
+      ("point_mass_far_d30", 50),
+      ("point_mass_far_d40", 50),
+      ("point_mass_far_d50", 50),
+      ("point_maze_umaze_hard", 300),
+      ("point_maze_medium_hard", 600),
+    )
+  },
 }
 
 

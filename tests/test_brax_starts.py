@@ -303,3 +303,19 @@ def test_every_env_steps_under_brax_own_wrapper_and_ours(name):
     for _ in range(2 * T):
       state = step(state)
     assert np.isfinite(np.asarray(state.obs)).all() and np.asarray(state.info["steps"]).max() <= T
+
+
+def test_every_brax_starts_task_has_a_buffer_ratio_its_envs_realise():
+  """benchmarks/brax_starts.py's buffer arms: slots mode needs ratio x num_envs (and x num_eval_envs, which
+  Brax wraps too) to be whole, or the arm fails only when it starts."""
+  import importlib
+
+  sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+  try:
+    tasks = importlib.import_module("brax_starts").TASKS
+  finally:
+    sys.path.pop(0)
+  for name, (_, _, kw, _, _, starts) in tasks.items():
+    for key in ("num_envs", "num_eval_envs"):
+      n = kw.get(key, 128)  # Brax's default num_eval_envs
+      assert restarts.buffered_slots(starts.ratio, n) == round(starts.ratio * n), (name, key)

@@ -83,14 +83,14 @@ BASES = {
     "ppo": ("configs/default.yaml", ("eval={every: 9600, episodes: 16}",)),
     "ddpg": ("configs/paper/fig2_fetch_reach_ddpg_baseline.yaml", ()),
   },
-  # The PointMazes: the maze PPO (configs/point_maze.yaml: the demo's with Brax PPO's optimizer choices
-  # and entropy 0.02, tuned on the UMaze's tuning seeds) and Figure 2's DDPG with TD3's changes, their
+  # The PointMazes: the maze PPO (configs/point_maze.yaml: the demo's with Brax PPO's optimizer choices,
+  # update and entropy 0.02, tuned on the UMaze's tuning seeds) and Figure 2's DDPG with TD3's changes, their
   # hyperparameters unchanged but for what the task forces: rewards of 0 and 1 (the critic's target clip
-  # reads them), and evaluations of 16 whole episodes (300 / 600 steps) every 19,200 steps (PPO: 10
-  # updates of 1,920) or 10,000 (DDPG), as more frequent ones of such long episodes would cost more than
-  # training.
+  # reads them), and evaluations of whole episodes (300 / 600 steps) every 19,200 steps (PPO: 10 updates of
+  # 1,920; 20 episodes, as Brax's PPO runs here, since 2026-12-24, 16 before) or 10,000 (DDPG, 16), as more
+  # frequent ones of such long episodes would cost more than training.
   "point_maze": {
-    "ppo": ("configs/point_maze.yaml", ("eval={every: 19200, episodes: 16}",)),
+    "ppo": ("configs/point_maze.yaml", ("eval={every: 19200, episodes: 20}",)),
     "ddpg": (
       "configs/paper/fig2_fetch_reach_ddpg_baseline.yaml",
       ("eval={every: 10000, episodes: 16}", "ddpg.reward_range=[0, 1]"),

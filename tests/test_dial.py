@@ -235,7 +235,7 @@ def test_smoke_run_writes_the_table_and_resumes(tmp_path):
 def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dial_alone(dial):
   """The hard PointMazes are dial.py settings outside envs.DIAL: the default sweep and the README's five
   columns stay the dial's; their arms keep the agents' hyperparameters but for the rewards of 0 and 1
-  (DDPG's target clip), the evaluation interval, and the flat buffer's horizon of half the episode."""
+  (DDPG's target clip), the evaluation interval and episodes, and the flat buffer's horizon of half the episode."""
   assert set(dial.SETTINGS["point_maze"]) <= set(envs.MAZE_NAMES) and not set(dial.SETTINGS["point_maze"]) & set(
     envs.DIAL_NAMES
   )
@@ -252,9 +252,9 @@ def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dia
       "none",
       None,
       19200,
-      16,
+      20,
     )
-    p = base.ppo  # the maze PPO: the demo's with Brax PPO's optimizer choices and entropy 0.02
+    p = base.ppo  # the maze PPO: the demo's with Brax PPO's optimizer choices, its update and entropy 0.02
     assert (p.distribution, p.entropy_coef, p.num_envs, p.clip_eps, p.max_grad_norm) == (
       "tanh_normal",
       0.02,
@@ -263,6 +263,9 @@ def test_maze_settings_run_by_name_with_their_task_forced_keys_and_leave_the_dia
       None,
     )
     assert (p.adam_eps, p.kernel_init) == (1e-8, "lecun_uniform")
+    assert (p.gae_segment, p.recompute_advantages, p.obs_stats_update, p.truncation, p.advantage, p.obs_clip) == (
+      64, True, "before", "mask", "td_lambda", 1e6,
+    )  # fmt: skip
     assert maze_lib.EPISODE_LENGTH[maze.split("_")[2]] == 2 * horizon
     flat = dial.arm_config(maze, dial.ARM["ppo_flat_td_40"], 384_000, 6, 7000, 10)
     assert (flat.starts.buffer, flat.starts.prioritized, flat.starts.horizon, flat.ratios) == (

@@ -1,0 +1,117 @@
+name: update_ab_only
+env: point_maze_umaze_hard
+agent: ppo
+total_steps: 384000
+seed: 5006
+num_seeds: 6
+ratios: null
+chunks_per_eval: 1
+checkpoint_every: 1
+num_devices: null
+chunk_timeout: null
+parallel: runs
+starts:
+  buffer: none
+  ratio: 0.0
+  mode: slots
+  horizon: null
+  start_after: 0
+  min_fill: 1
+  capacity: 20000
+  prioritized: false
+  priority: td
+  alpha: 0.4
+  eps: 1.0e-06
+  store_every: 1
+  refresh_priorities: true
+  num_main: 100
+  num_sub: 10
+  episodic_eps: 1.0e-08
+  admission: beats_lowest
+  learn_min_tries: 4
+  learn_temperature: 0.3
+  learn_staleness: 0.1
+  learn_rescore: rollout
+  novelty_cell: 0.1
+  novelty_dims: 2
+  novelty_buckets: 4096
+  ratio_gate: none
+  gate_target: 0.9
+  gate_rate: 0.02
+  pool_size: null
+  refresh: null
+ppo:
+  num_envs: 30
+  unroll_length: 64
+  num_minibatches: 30
+  update_epochs: 10
+  learning_rate: 0.001
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_eps: 0.3
+  entropy_coef: 0.02
+  value_coef: 0.5
+  max_grad_norm: null
+  adam_eps: 1.0e-08
+  hidden:
+  - 64
+  - 64
+  policy_hidden: null
+  value_hidden: null
+  activation: tanh
+  kernel_init: lecun_uniform
+  distribution: tanh_normal
+  init_log_std: 0.0
+  normalize_obs: true
+  obs_clip: 10.0
+  obs_stats_update: after
+  reward_scaling: 1.0
+  normalize_advantage: true
+  gae_segment: 64
+  truncation: bootstrap
+  advantage: gae
+  recompute_advantages: true
+  deterministic_eval: true
+  value_clip: false
+ddpg:
+  num_envs: 1
+  steps_per_update: 1
+  updates_per_step: 1
+  batch_size: 256
+  replay_capacity: 1000000
+  origin_share: 0.0
+  warmup_steps: 1000
+  actor_lr: 0.001
+  critic_lr: 0.001
+  gamma: 0.99
+  polyak: 0.99
+  hidden:
+  - 64
+  - 64
+  - 64
+  param_noise_std: 0.2
+  desired_action_std: 0.2
+  adaption_coef: 1.01
+  adapt_every: 50
+  normalize_obs: true
+  exploration: gaussian
+  action_noise_std: 0.2
+  warmup_random: true
+  layer_norm: none
+  out_init: default
+  kernel_init: fan_in_uniform
+  critic_action_layer: 1
+  action_l2: 1.0
+  critic_l2: 0.0
+  obs_clip: 5.0
+  obs_std_floor: 0.0
+  time_limit: bootstrap
+  clip_target: none
+  reward_range: null
+  twin_critics: true
+  target_noise: 0.2
+  target_noise_clip: 0.5
+  policy_delay: 2
+eval:
+  every: 19200
+  episodes: 20

@@ -131,6 +131,20 @@ TASKS = {
     )
     for maze, length, steps in (("umaze", 300, 384_000), ("medium", 600, 384_000))
   },
+  # The dial's FetchReach settings (3 cm, 1.5 cm, 0.7 cm goals) under Brax's PPO with the demo's settings, at the
+  # dial's PPO budget and evaluation interval; the buffer arm learnability (docs/rules.md), which needs only the
+  # env's success.
+  **{
+    f"ppo_{setting}": (
+      "ppo",
+      setting,
+      DEMO_PPO,
+      403_200,
+      43,
+      restarts.Config(buffer="learnability", ratio=0.4, horizon=25, capacity=4096, store_every=4),
+    )
+    for setting in ("fetch_reach_r030", "fetch_reach_r015", "fetch_reach_r007")
+  },
   "ppo_thrower": (
     "ppo",
     "thrower",

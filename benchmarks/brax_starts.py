@@ -104,8 +104,9 @@ TASKS = {
     25,
     restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
   ),
-  # The dial's PointMass settings (docs/dial.md) at the dial's PPO budget and evaluation interval (403,200
-  # steps, every 9,600); the buffer is the dial's flat one, uniform (Brax's PPO keeps no TD errors).
+  # The dial's settings (docs/dial.md) at the dial's PPO budget and evaluation interval (403,200 steps, every
+  # 9,600). PointMass: the buffer is the dial's flat one, uniform (Brax's PPO keeps no TD errors). FetchReach
+  # (3 cm, 1.5 cm, 0.7 cm goals): learnability (docs/rules.md), which needs only the env's success.
   **{
     f"ppo_{setting}": (
       "ppo",
@@ -113,9 +114,12 @@ TASKS = {
       DEMO_PPO,
       403_200,
       43,
-      restarts.Config(buffer="flat", ratio=0.4, horizon=25, capacity=4096, store_every=4),
+      restarts.Config(buffer=buffer, ratio=0.4, horizon=25, capacity=4096, store_every=4),
     )
-    for setting in ("point_mass_far_d22", "point_mass_far_d30", "point_mass_far_d40", "point_mass_far_d50")
+    for setting, buffer in (
+      *((f"point_mass_far_d{d}", "flat") for d in (22, 30, 40, 50)),
+      *((f"fetch_reach_r{r}", "learnability") for r in ("030", "015", "007")),
+    )
   },
   # The hard PointMazes (docs/baseline.md, the strongest-baseline table): the demo's PPO at the maze's episode
   # length, at the dial's maze budget and evaluation interval (every 19,200 steps: `benchmarks/dial.py`'s
@@ -130,20 +134,6 @@ TASKS = {
       restarts.Config(buffer="flat", ratio=0.4, horizon=length // 2, capacity=4096, store_every=4),
     )
     for maze, length, steps in (("umaze", 300, 384_000), ("medium", 600, 384_000))
-  },
-  # The dial's FetchReach settings (3 cm, 1.5 cm, 0.7 cm goals) under Brax's PPO with the demo's settings, at the
-  # dial's PPO budget and evaluation interval; the buffer arm learnability (docs/rules.md), which needs only the
-  # env's success.
-  **{
-    f"ppo_{setting}": (
-      "ppo",
-      setting,
-      DEMO_PPO,
-      403_200,
-      43,
-      restarts.Config(buffer="learnability", ratio=0.4, horizon=25, capacity=4096, store_every=4),
-    )
-    for setting in ("fetch_reach_r030", "fetch_reach_r015", "fetch_reach_r007")
   },
   "ppo_thrower": (
     "ppo",

@@ -208,12 +208,30 @@ def hlo_census(text: str, is_store) -> dict:
   return {"ops": ops, "store": store, "per_round": per_round}
 
 
+def _store_slots() -> tuple:
+  """(M, 1 + S, T) of Figure 3's episodic store: classes, slots per class, snapshots per slot."""
+  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", ("num_seeds=1",))
+  return cfg.starts.num_main, 1 + cfg.starts.num_sub, envs.make(cfg.env).episode_length
+
+
+def store_census(text: str, seeds: int, slots: tuple) -> dict:
+  """`hlo_census` of `text` with Figure 3's store leaves ([seeds, M, 1+S, T, ...] or flat [seeds, M(1+S), T, ...])."""
+  m, w, T = slots
+  return hlo_census(text, lambda d: d[:4] == (seeds, m, w, T) or d[:3] == (seeds, m * w, T))
+
+
+def _print_store(census: dict, indent: str) -> None:
+  for (op, where), n in sorted(census["store"].items()):
+    print(f"{indent}store-sized {op:<6} in loops [{where}]: {n / 1e6:9.1f} MB")
+  if not census["store"]:
+    print(f"{indent}store-sized copy/select: none")
+
+
 def _report(name: str, compiled, seeds: int, slots: tuple) -> None:
   cost = compiled.cost_analysis()
   cost = cost[0] if isinstance(cost, (list, tuple)) else cost
   mem = compiled.memory_analysis()
-  m, w, T = slots
-  census = hlo_census(compiled.as_text(), lambda d: d[:4] == (seeds, m, w, T) or d[:3] == (seeds, m * w, T))
+  census = store_census(compiled.as_text(), seeds, slots)
   ops = census["ops"]
   print(
     f"  {name:<26} seeds {seeds:>3}: flops {cost.get('flops', 0) / 1e6:9.1f} M, bytes accessed "
@@ -221,10 +239,7 @@ def _report(name: str, compiled, seeds: int, slots: tuple) -> None:
     f"temp {mem.temp_size_in_bytes / 1e6:8.1f} MB; ops: while {ops['while']}, sort {ops['sort']}, "
     f"scatter {ops['scatter']}, dynamic-update-slice {ops['dynamic-update-slice']}, copy {ops['copy']}"
   )
-  for (op, where), n in sorted(census["store"].items()):
-    print(f"      store-sized {op:<6} in loops [{where}]: {n / 1e6:9.1f} MB")
-  if not census["store"]:
-    print("      store-sized copy/select: none")
+  _print_store(census, "      ")
   for (where, n, fusions), count in sorted(census["per_round"].items()):
     if n >= 20:
       print(f"      data-dependent loop [{where}] x{count}: {n} ops per round ({fusions} fusions)")
@@ -232,9 +247,7 @@ def _report(name: str, compiled, seeds: int, slots: tuple) -> None:
 
 def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:
   """Compile and read the programs (see the module docstring); nothing runs."""
-  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", ("num_seeds=1",))
-  s = cfg.starts
-  slots = (s.num_main, 1 + s.num_sub, envs.make(cfg.env).episode_length)
+  slots = _store_slots()
   print(f"machine: {timing.cpu_name()}, {os.cpu_count()} cores, jax {jax.__version__}, backend {jax.default_backend()}")
   print(f"store: {slots[0]} classes x {slots[1]} slots x T = {slots[2]} snapshots per seed")
   for seeds in seed_counts:
@@ -255,15 +268,10 @@ def hlo(seed_counts, chunk_seeds: Optional[int]) -> None:
 def census_file(path: str, seeds: int) -> None:
   """`hlo_census`'s store-sized copies and selects of an optimized HLO text file (gzipped or not), for
   Figure 3's store at `seeds` seeds."""
-  cfg = reproduce.load_config("fig3_thrower_ppo_episodic", ("num_seeds=1",))
-  m, w, T = cfg.starts.num_main, 1 + cfg.starts.num_sub, envs.make(cfg.env).episode_length
   with (gzip.open if path.endswith(".gz") else open)(path, "rt") as f:
-    census = hlo_census(f.read(), lambda d: d[:4] == (seeds, m, w, T) or d[:3] == (seeds, m * w, T))
+    census = store_census(f.read(), seeds, _store_slots())
   print(f"{path}: {census['ops']['copy']} copies")
-  for (op, where), n in sorted(census["store"].items()):
-    print(f"  store-sized {op:<6} in loops [{where}]: {n / 1e6:9.1f} MB")
-  if not census["store"]:
-    print("  store-sized copy/select: none")
+  _print_store(census, "  ")
 
 
 def time_chunks(
@@ -291,10 +299,12 @@ def time_chunks(
     chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0).lower(ts).compile()
     ts, _ = jax.block_until_ready(chunk(ts))
     first = time.perf_counter() - t0
-    if hlo_out:  # the optimized program, to map a profile's instructions to their JAX source (op_name)
+    # the optimized program, to map a profile's instructions to their JAX source (op_name)
+    text = chunk.as_text() if hlo_out or profile_calls else None
+    if hlo_out:
       os.makedirs(hlo_out, exist_ok=True)
       with gzip.open(os.path.join(hlo_out, f"{arm}_chunk.hlo.txt.gz"), "wt") as f:
-        f.write(chunk.as_text())
+        f.write(text)
     for _ in range(warmup - 1):
       ts, _ = chunk(ts)
     jax.block_until_ready(ts)
@@ -315,7 +325,7 @@ def time_chunks(
         box[0], m = chunk(box[0])
         return m
 
-      res["profile"] = profile.attach_sources(profile.device_profile(one, profile_calls), chunk.as_text())
+      res["profile"] = profile.attach_sources(profile.device_profile(one, profile_calls), text)
       ts = box[0]
       print(profile.format_summary(f"  profile, {arm}", res["profile"]))
     if arm == "episodic":

@@ -180,6 +180,10 @@ TASKS = {
       ("point_mass_far_d50", 50),
       ("point_maze_umaze_hard", 300),
       ("point_maze_medium_hard", 600),
+      # the dial's FetchReach rows (docs/rules.md: run with `--starts buffer=learnability`, as the PPO tasks')
+      ("fetch_reach_r030", 50),
+      ("fetch_reach_r015", 50),
+      ("fetch_reach_r007", 50),
     )
   },
 }

@@ -5,13 +5,11 @@
 # (carry [".whl"], one line):
 #   bash benchmarks/gpu/brax_starts.sh ppo_thrower sac_fetch_reach sac_point_mass_far
 # Each process stops at CAP seconds (default 520); $OUT gets <task>_<arm>.json (the seeds finished so far)
-# and one log with every process's last lines.
+# and one log with every process's last lines. STEPS, EVALS: the tasks' budget and evaluation count (default
+# theirs); STARTS: the buffer arm's `--starts` overrides (e.g. "buffer=learnability"); SEEDS (default 0-4).
 set -u
 cd "$(dirname "$0")/../.." || exit 1
-T0=$(date +%s)
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl || exit 1
-export PYTHONPATH=/tmp/site:$PWD/benchmarks/gpu/orbax_shim:$PWD PYTHONUNBUFFERED=1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache
+. benchmarks/gpu/setup.sh
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0 JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES=0
 OUT=${OUT:-$PWD/runs/gpu_out}
 mkdir -p "$OUT"
@@ -20,6 +18,7 @@ echo "[brax_starts] installed in $(( $(date +%s) - T0 )) s"
 for t in "$@"; do
   for arm in baseline buffer; do
     timeout "${CAP:-520}" python3 benchmarks/brax_starts.py --task "$t" --arms $arm --seeds ${SEEDS:-0 1 2 3 4} \
+      ${STEPS:+--steps $STEPS} ${EVALS:+--evals $EVALS} ${STARTS:+--starts $STARTS} \
       --out "$OUT/${t}_$arm.json" > "/tmp/${t}_$arm.log" 2>&1 &
   done
 done

@@ -10,7 +10,8 @@
 # 560 s from the start); an arm cut off there is lost on a cold machine (the next call starts bare), so
 # choose SETTINGS that fit. The random touch rates are read from rates.json carried in RATES_FROM (default
 # runs/dial_in: carry it), so no process measures them. Environment: SETTINGS (comma-separated, default
-# the PointMass family), ARMS (default all five), BUDGET (default ppo=400000,ddpg=80000), SEEDS (6), JOBS;
+# the PointMass family), ARMS (default all five), BUDGET (default ppo=400000,ddpg=80000), SEEDS (6), FIRST_SEED
+# (dial.py's, 3000), RATE_EPISODES (0: no touch rates, none carried needed), JOBS;
 # DRY=1 skips the install (a check on this machine: PATH=.venv/bin:$PATH DRY=1 BUDGET=ppo=16000,ddpg=4000 ...).
 set -u
 cd "$(dirname "$0")/../.." || exit 1
@@ -29,7 +30,7 @@ printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-8}" -L 1 bash -c '
   [ $left -gt 30 ] || { echo "[dial] $0 $1: skipped, ${left} s left"; exit 0; }
   s0=$(date +%s)
   timeout $left python3 benchmarks/dial.py --out '"$W"' --settings $0 --arms $1 --budget '"${BUDGET:-ppo=400000,ddpg=80000}"' \
-    --seeds '"${SEEDS:-6}"' > '"$W"'/$0.$1.log 2>&1
+    --seeds '"${SEEDS:-6}"' --first-seed '"${FIRST_SEED:-3000}"' '"${RATE_EPISODES:+--rate-episodes $RATE_EPISODES}"' > '"$W"'/$0.$1.log 2>&1
   echo "[dial] $0 $1: rc $? in $(( $(date +%s) - s0 )) s: $(grep -E ": [0-9]+/[0-9]+ seeds at 90|Error|error:" '"$W"'/$0.$1.log | tail -1)"
 ' 2>&1 | tee "$OUT/dial.log"
 python3 benchmarks/dial.py --out "$W" --report-only > "$W/report.log" 2>&1 || echo "[dial] report failed"

@@ -17,6 +17,10 @@ from procs import read_json, write_json
 from tarballs import CACHE
 
 FIG3_ARMS = ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")
+# Figure 3's protocol with the start rules beyond the paper (reproduce.FIGURES["fig3_rules"], docs/rules.md)
+FIG3_RULE_ARMS = ("fig3_thrower_ppo_learnability", "fig3_thrower_ppo_novelty")
+# The families drawn with `mjx_starts.reproduce` (their figure there, its seed filter), and their arms
+FIGURE_ARMS = {"fig3": FIG3_ARMS, "fig3_rules": FIG3_RULE_ARMS}
 FIG4_VARIANTS = ("baseline", "uniform_h10", "prioritized_h10", "uniform_h1000", "prioritized_h1000")
 
 
@@ -149,7 +153,7 @@ def drive(fam: str, out: str, arms: list, stop_at: float, dry: bool, seeds: str 
 
 def dry_overrides(fam: str) -> list:
   """Tiny sizes for `--dry` on the CPU: 2 seeds, Figure 3 3 chunks of 2,000 steps, Figure 4 2 of 1,920."""
-  if fam == "fig3":
+  if fam in FIGURE_ARMS:
     return ["num_seeds=2", "total_steps=6000"]
   return ["num_seeds=2", "total_steps=3840", "eval.every=1920"]
 
@@ -164,7 +168,7 @@ def draw(fam: str, out: str, dry: bool = False):
   fig_dir = os.path.join(out, "figure")
   shutil.rmtree(fig_dir, ignore_errors=True)
   os.makedirs(fig_dir)
-  arms = FIG3_ARMS if fam == "fig3" else tuple(f"fig4_halfcheetah_{v}" for v in FIG4_VARIANTS)
+  arms = FIGURE_ARMS.get(fam) or tuple(f"fig4_halfcheetah_{v}" for v in FIG4_VARIANTS)
   summary = {"arms": {}}
   for name in arms:
     cfg = reproduce.load_config(name, tuple(dry_overrides(fam) if dry else ()))
@@ -210,8 +214,8 @@ def draw(fam: str, out: str, dry: bool = False):
     if cfg_src and os.path.exists(cfg_src):
       shutil.copy(cfg_src, os.path.join(dest, "config.yaml"))
     write_json(os.path.join(dest, "reproduce.json"), record)
-    if fam == "fig3":
-      f3 = reproduce.FIGURES["fig3"]
+    if fam in FIGURE_ARMS:
+      f3 = reproduce.FIGURES[fam]
       stats = reproduce.summarize(reproduce.keep_runs(rows, f3.hit_within), f3.metric)
       info["kept"] = {str(k): {kk: vv for kk, vv in v.items() if kk != "curve"} for k, v in stats.items()}
     else:
@@ -227,8 +231,8 @@ def draw(fam: str, out: str, dry: bool = False):
   except Exception:  # noqa: BLE001
     has_mpl = False
     summary["figure"] = "not drawn: matplotlib missing (redraw here from the tarball, README.md beside run.sh)"
-  if has_mpl and fam == "fig3":
-    png, md, _ = reproduce.draw(reproduce.FIGURES["fig3"], fig_dir)
+  if has_mpl and fam in FIGURE_ARMS:
+    png, md, _ = reproduce.draw(reproduce.FIGURES[fam], fig_dir)
     summary["figure"] = [os.path.relpath(png, out), os.path.relpath(md, out)]
   elif has_mpl:
     summary["figure"] = [os.path.relpath(fig4_plot(summary, fig_dir), out)]

@@ -14,7 +14,8 @@ a timeout, so a part always writes its summary and its tarball, also when a chil
 
 Parts: learn-ours, learn-brax (benchmarks/learning.py --preset gpu --seeds 1 --final-eval); throughput
 (benchmarks/throughput.py parts a, b, d, c, each a process; throughput-ab etc. run a subset); fig3,
-fig3-baseline, fig3-episodic (Figure 3 via mjx_starts.reproduce, deadline-aware, resumable); fig3-chunks (both
+fig3-baseline, fig3-episodic (Figure 3 via mjx_starts.reproduce, deadline-aware, resumable); fig3-rules,
+fig3-learnability, fig3-novelty (the same with the start rules of docs/rules.md, figure fig3_rules); fig3-chunks (both
 arms' chunks timed at Figure 3's size, benchmarks/episodic_cost.py --time-chunks); fig4-halfcheetah
 (configs/paper/fig4_halfcheetah_*.yaml, 5 seeds each); micro (buffers.py, env_speed.py, restarts.py).
 
@@ -31,7 +32,7 @@ import os
 import tarfile
 import time
 
-from driver import FIG3_ARMS, FIG4_VARIANTS, draw, drive
+from driver import FIG3_ARMS, FIG3_RULE_ARMS, FIG4_VARIANTS, FIGURE_ARMS, draw, drive
 from preflight import has_module, preflight
 from procs import NOISY, PY, deadline, env_dirs, left, now_iso, read_json, run_cmd, tail, write_json
 from tarballs import carry_in, make_tgz
@@ -170,7 +171,7 @@ def figure(part: Part, fam: str, arms: tuple):
   reserve = 60 if part.dry else 90
   cmd = [PY, os.path.abspath(__file__), "drive", fam, "--out", part.dir, "--deadline", str(deadline() - reserve)]
   cmd += [a for arm in arms for a in ("--arm", arm)]
-  if os.environ.get("SLICE") and fam == "fig3":
+  if os.environ.get("SLICE") and fam in FIGURE_ARMS:
     cmd += ["--seeds", os.environ["SLICE"]]
   if part.dry:
     cmd += ["--dry"]
@@ -256,6 +257,9 @@ def part_names() -> dict:
     "fig3": ("fig3", lambda p: figure(p, "fig3", FIG3_ARMS)),
     "fig3-baseline": ("fig3", lambda p: figure(p, "fig3", FIG3_ARMS[:1])),
     "fig3-episodic": ("fig3", lambda p: figure(p, "fig3", FIG3_ARMS[1:])),
+    "fig3-rules": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS)),
+    "fig3-learnability": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS[:1])),
+    "fig3-novelty": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS[1:])),
     "fig4-halfcheetah": ("fig4_halfcheetah", lambda p: figure(p, "fig4_halfcheetah", fig4_arms())),
     "micro": ("micro", micro),
     "fig3-chunks": ("fig3_chunks", fig3_chunks),
@@ -317,14 +321,14 @@ def main(argv=None):
   r.add_argument("--dry", action="store_true")
   sub.add_parser("pack").add_argument("--parts", nargs="*", default=[])
   d = sub.add_parser("drive")
-  d.add_argument("family", choices=("fig3", "fig4_halfcheetah"))
+  d.add_argument("family", choices=(*FIGURE_ARMS, "fig4_halfcheetah"))
   d.add_argument("--out", required=True)
   d.add_argument("--arm", action="append", required=True)
   d.add_argument("--deadline", type=float, required=True)
   d.add_argument("--seeds", default=None, help="a:b runs seeds a..b-1 of each arm in its own folder (a slice)")
   d.add_argument("--dry", action="store_true")
   w = sub.add_parser("draw")
-  w.add_argument("family", choices=("fig3", "fig4_halfcheetah"))
+  w.add_argument("family", choices=(*FIGURE_ARMS, "fig4_halfcheetah"))
   w.add_argument("--out", required=True)
   w.add_argument("--dry", action="store_true")
   sub.add_parser("merge").add_argument("paths", nargs="+")

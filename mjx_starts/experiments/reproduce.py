@@ -1,6 +1,6 @@
 """Reproduce the paper's sparse-reward figures (paper 5.1: Figure 2 FetchReach, Figure 3 Thrower).
 
-    python -m mjx_starts.reproduce fig2|fig3|fig2_rare|fig2_joints [--out runs] [--max-chunks N] [--resume]
+    python -m mjx_starts.reproduce fig2|fig3|fig3_rules|fig2_rare|fig2_joints [--out runs] [--max-chunks N] [--resume]
                                    [--plot-only] [--only SUBSTRING] [--set key=value ...]
 
 Each arm is one config of `configs/paper/` (`fig2_*.yaml`, `fig3_*.yaml`) and runs through
@@ -84,6 +84,15 @@ FIGURES = {
     (("PPO", ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")),),
     hit_within=50_000,
     keep=42,
+  ),
+  # Not a paper figure: Figure 3's protocol (the env, PPO, the seed filter) with the start rules beyond the
+  # paper (docs/rules.md, issue 41) in place of the episodic buffer; seeds 7000-7063.
+  "fig3_rules": Figure(
+    "fig3_rules",
+    "Thrower, PPO: start rules beyond the paper (Figure 3 protocol)",
+    "eval_any_success",
+    (("PPO", ("fig3_thrower_ppo_learnability", "fig3_thrower_ppo_novelty")),),
+    hit_within=50_000,
   ),
   # Not a paper figure: Figure 2's protocol where the goal is rare (FetchReach at a 3 cm goal radius, the
   # dial's `fetch_reach_r030`: random actions touch the goal in 6.6 % of episodes; docs/dial.md).
@@ -348,8 +357,14 @@ def _draw_panel(ax, fig: Figure, panel: str, names: tuple, lines: list):
   `fig.anchors` names the panel, and "not run" where no arm has metrics."""
   import matplotlib.ticker
 
+  used = set()
   for ratio, label, shown, (x, m, se) in lines:
-    color = "black" if label == "baseline" else f"C{round(ratio * 10) % 10}"  # one color per ratio in all panels
+    k = round(ratio * 10)
+    color = "black" if label == "baseline" else f"C{k % 10}"  # one color per ratio in all panels
+    while color in used and color != "black":  # arms at the same ratio (e.g. two start rules): the next color
+      k += 1
+      color = f"C{k % 10}"
+    used.add(color)
     ax.plot(x, m, label=shown, color=color)
     ax.fill_between(x, np.clip(m - se, 0, 1), np.clip(m + se, 0, 1), color=color, alpha=0.2)
   for algo in (a for p, a in fig.anchors if p == panel):

@@ -3,6 +3,7 @@
 import glob
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from mjx_starts import config
 from mjx_starts.experiments import reproduce
 
 PAPER = reproduce.CONFIG_DIR
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _write(out, name, series, key="eval_success", extra=None, step=10_000):
@@ -95,6 +97,27 @@ def test_rare_goal_figure2_is_figure2_but_env_budget_evaluation_and_seeds():
   assert reproduce.arms(reproduce.FIGURES["fig2_rare"]) == [
     f"fig2_rare_fetch_reach_r030_{a}_{b}" for a in ("ppo", "ddpg") for b in ("baseline", "episodic")
   ]
+
+
+def test_fig3_rules_arms_are_figure3s_episodic_arm_but_the_rule_and_seeds():
+  """fig3_rules (docs/rules.md, issue 41): each arm is Figure 3's episodic arm with only its start rule (the ratio
+  and the start after 1,000 steps kept), its name and its fresh seeds changed; the figure keeps Figure 3's seed
+  filter and metric, and the GPU parts run exactly its arms."""
+  if os.path.join(ROOT, "benchmarks", "gpu") not in sys.path:
+    sys.path.append(os.path.join(ROOT, "benchmarks", "gpu"))
+  import driver  # benchmarks/gpu/driver.py: imports no JAX at module level
+
+  fig3, rules = reproduce.FIGURES["fig3"], reproduce.FIGURES["fig3_rules"]
+  assert (rules.metric, rules.hit_within) == (fig3.metric, fig3.hit_within)
+  assert tuple(reproduce.arms(rules)) == driver.FIGURE_ARMS["fig3_rules"] == driver.FIG3_RULE_ARMS
+  episodic = config.to_dict(config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml")))
+  for name, buffer in zip(reproduce.arms(rules), ("learnability", "novelty")):
+    arm = config.to_dict(config.load(os.path.join(PAPER, name + ".yaml")))
+    assert (arm["name"], arm["seed"], arm["num_seeds"]) == (name, 7000, 64)
+    assert (arm["starts"]["buffer"], arm["starts"]["ratio"], arm["starts"]["start_after"]) == (buffer, 0.4, 1000)
+    assert (arm["starts"]["horizon"], arm["starts"]["capacity"], arm["starts"]["store_every"]) == (50, 4096, 4)
+    same = {"name", "seed", "num_seeds", "starts"}
+    assert {k: v for k, v in arm.items() if k not in same} == {k: v for k, v in episodic.items() if k not in same}
 
 
 def test_seed_filter_keeps_runs_with_an_early_training_hit(tmp_path):
@@ -360,7 +383,7 @@ def test_the_wheel_carries_every_config_a_figure_runs_and_the_curves_it_draws():
   data = resources.files("mjx_starts.experiments")
   needed = [f"paper/{name}.yaml" for fig in reproduce.FIGURES.values() for name in reproduce.arms(fig)]
   needed += [f"anchors/{p.name}" for p in (data / "anchors").iterdir() if fnmatch.fnmatch(p.name, "real_*_seed*.json")]
-  assert len(needed) == 12 + 3 and all((data / n).is_file() for n in needed), needed
+  assert len(needed) == 14 + 3 and all((data / n).is_file() for n in needed), needed
   patterns = setup["package-data"]["mjx_starts.experiments"]
   assert [n for n in needed if not any(fnmatch.fnmatch(n, p) for p in patterns)] == []
   packages = sorted(

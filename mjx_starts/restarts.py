@@ -140,6 +140,13 @@ class Config:
     choices=RESCORES,
     doc="learnability: when the draw is re-ranked: at each rollout's store, or at every step (under Brax: always)",
   )
+  learn_keep: float = schema.field(
+    0.0,
+    low=0.0,
+    high=0.9,
+    doc="learnability: share of the slots a write never overwrites, held by the most learnable stored states that "
+    "were solved at least once (0: a plain FIFO)",
+  )
   # novelty rule (rules/novelty.py)
   novelty_cell: float = schema.field(0.1, low=1e-6, doc="novelty: side of a cell, in qpos units")
   novelty_dims: int = schema.field(2, low=1, high=6, doc="novelty: the first qpos coordinates cells are made of")

@@ -111,8 +111,9 @@ def test_fig3_rules_arms_are_figure3s_episodic_arm_but_the_rule_and_seeds():
   assert (rules.metric, rules.hit_within) == (fig3.metric, fig3.hit_within)
   assert tuple(reproduce.arms(rules)) == driver.FIGURE_ARMS["fig3_rules"] == driver.FIG3_RULE_ARMS
   episodic = config.to_dict(config.load(os.path.join(PAPER, "fig3_thrower_ppo_episodic.yaml")))
-  for name, buffer in zip(reproduce.arms(rules), ("learnability", "novelty")):
+  for name, buffer, keep in zip(reproduce.arms(rules), ("learnability", "novelty", "learnability"), (0.0, 0.0, 0.25)):
     arm = config.to_dict(config.load(os.path.join(PAPER, name + ".yaml")))
+    assert arm["starts"]["learn_keep"] == keep
     assert (arm["name"], arm["seed"], arm["num_seeds"]) == (name, 7000, 64)
     assert (arm["starts"]["buffer"], arm["starts"]["ratio"], arm["starts"]["start_after"]) == (buffer, 0.4, 1000)
     assert (arm["starts"]["horizon"], arm["starts"]["capacity"], arm["starts"]["store_every"]) == (50, 4096, 4)
@@ -383,7 +384,7 @@ def test_the_wheel_carries_every_config_a_figure_runs_and_the_curves_it_draws():
   data = resources.files("mjx_starts.experiments")
   needed = [f"paper/{name}.yaml" for fig in reproduce.FIGURES.values() for name in reproduce.arms(fig)]
   needed += [f"anchors/{p.name}" for p in (data / "anchors").iterdir() if fnmatch.fnmatch(p.name, "real_*_seed*.json")]
-  assert len(needed) == 14 + 3 and all((data / n).is_file() for n in needed), needed
+  assert len(needed) == 15 + 3 and all((data / n).is_file() for n in needed), needed
   patterns = setup["package-data"]["mjx_starts.experiments"]
   assert [n for n in needed if not any(fnmatch.fnmatch(n, p) for p in patterns)] == []
   packages = sorted(

@@ -105,6 +105,42 @@ def test_learnability_per_rollout_draws_by_the_ranks_of_the_last_write():
   assert not {0, 1} & set(np.unique(draws))  # always and never solved: dropped now
 
 
+def test_kept_slots_fill_the_empty_then_the_oldest_and_spare_the_most_learnable_solved():
+  tries = jnp.array([4.0, 4, 2, 4, 0, 3, 0, 0])
+  wins = jnp.array([2.0, 4, 2, 0, 0, 1, 0, 0])  # p: 1/2, always (dropped), 1 in 2 tries, never (dropped), -, 1/3
+  written_at = jnp.array([3, 1, 2, 1, 2, 1, 0, 0], jnp.int32)
+  slots = lambda b, keep, count=6: np.asarray(  # noqa: E731
+    learnability.kept_slots(tries, wins, written_at, count, b, keep=keep, min_tries=4)
+  ).tolist()
+  assert slots(2, keep=2) == [6, 7]  # the empty slots first, in order
+  # Candidates (solved once, not dropped): 0 (p 1/2), 5 (p 1/3), 2 (p 1, 2 tries); keep 2 spares 0 and 5.
+  assert slots(5, keep=2) == [6, 7, 1, 3, 2]  # then the oldest unprotected (written_at 1, 1, 2)
+  assert slots(6, keep=2, count=8) == [6, 7, 1, 3, 2, 4]
+  assert slots(6, keep=1, count=8) == [6, 7, 1, 3, 5, 2]  # keep 1 spares slot 0 alone: 5 goes by its age
+  assert slots(8, keep=0, count=8) == [6, 7, 1, 3, 5, 2, 4, 0]  # keep 0: every slot by age
+
+
+def test_learnability_keeps_a_solved_state_a_fifo_would_overwrite():
+  """With learn_keep a state solved once outlives writes that overwrite a FIFO's every slot, stays current
+  for the episodes drawn from it, and is still drawn; without it the FIFO overwrites it."""
+  example = {"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)}
+  write = lambda i: {"snap": {"x": jnp.full((4, 2), float(i))}, "t": jnp.zeros(4, jnp.int32)}  # noqa: E731
+  kept = {}
+  for keep in (0.0, 0.25):
+    cfg = restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3, learn_keep=keep)
+    rule = restarts.make(cfg, envs.make("point_mass"), 4).rule
+    buf = rule.store(rule.store(rule.init_buffer(example), write(1)), write(2))  # full: slots 0-3 hold 1s
+    sampled_at = buf["flat"].writes
+    buf = {**buf, "tries": buf["tries"].at[2].set(2.0), "wins": buf["wins"].at[2].set(1.0)}  # slot 2: p = 1/2
+    for i in range(3, 9):  # 24 more states: three times the capacity
+      buf = rule.store(buf, write(i))
+    kept[keep] = float(buf["flat"].items["snap"]["x"][2, 0]), bool(rule._current(buf, jnp.int32(2), sampled_at))
+    if keep:
+      assert int(buf["flat"].count) == 8 and int(buf["flat"].writes) == 32
+      assert float(buf["tries"][2]) == 2.0 and float(buf["probs"][2]) > 0  # its counts kept, still drawn
+  assert kept == {0.0: (7.0, False), 0.25: (1.0, True)}  # the FIFO: slots 0-3 took writes 3, 5 and 7
+
+
 def test_learnability_under_brax_ranks_at_every_step():
   wrapped = _learn_wrapped(capacity=64)
   assert restarts.Config().learn_rescore == "rollout" and not wrapped.restarter(4).rule.per_rollout

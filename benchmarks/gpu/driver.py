@@ -18,7 +18,7 @@ from tarballs import CACHE
 
 FIG3_ARMS = ("fig3_thrower_ppo_baseline", "fig3_thrower_ppo_episodic")
 # Figure 3's protocol with the start rules beyond the paper (reproduce.FIGURES["fig3_rules"], docs/rules.md)
-FIG3_RULE_ARMS = ("fig3_thrower_ppo_learnability", "fig3_thrower_ppo_novelty")
+FIG3_RULE_ARMS = ("fig3_thrower_ppo_learnability", "fig3_thrower_ppo_novelty", "fig3_thrower_ppo_learnability_keep")
 # The families drawn with `mjx_starts.reproduce` (their figure there, its seed filter), and their arms
 FIGURE_ARMS = {"fig3": FIG3_ARMS, "fig3_rules": FIG3_RULE_ARMS}
 FIG4_VARIANTS = ("baseline", "uniform_h10", "prioritized_h10", "uniform_h1000", "prioritized_h1000")

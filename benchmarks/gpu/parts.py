@@ -15,8 +15,8 @@ a timeout, so a part always writes its summary and its tarball, also when a chil
 Parts: learn-ours, learn-brax (benchmarks/learning.py --preset gpu --seeds 1 --final-eval); throughput
 (benchmarks/throughput.py parts a, b, d, c, each a process; throughput-ab etc. run a subset); fig3,
 fig3-baseline, fig3-episodic (Figure 3 via mjx_starts.reproduce, deadline-aware, resumable); fig3-rules,
-fig3-learnability, fig3-novelty (the same with the start rules of docs/rules.md, figure fig3_rules); fig3-chunks (both
-arms' chunks timed at Figure 3's size, benchmarks/episodic_cost.py --time-chunks); fig4-halfcheetah
+fig3-learnability, fig3-novelty, fig3-keep (the same with the start rules of docs/rules.md, figure fig3_rules);
+fig3-chunks (both arms' chunks timed at Figure 3's size, benchmarks/episodic_cost.py --time-chunks); fig4-halfcheetah
 (configs/paper/fig4_halfcheetah_*.yaml, 5 seeds each); micro (buffers.py, env_speed.py, restarts.py).
 
 This file holds the parts, packing and the command line; beside it: procs.py (folders, deadline, child
@@ -259,7 +259,8 @@ def part_names() -> dict:
     "fig3-episodic": ("fig3", lambda p: figure(p, "fig3", FIG3_ARMS[1:])),
     "fig3-rules": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS)),
     "fig3-learnability": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS[:1])),
-    "fig3-novelty": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS[1:])),
+    "fig3-novelty": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS[1:2])),
+    "fig3-keep": ("fig3_rules", lambda p: figure(p, "fig3_rules", FIG3_RULE_ARMS[2:])),
     "fig4-halfcheetah": ("fig4_halfcheetah", lambda p: figure(p, "fig4_halfcheetah", fig4_arms())),
     "micro": ("micro", micro),
     "fig3-chunks": ("fig3_chunks", fig3_chunks),

@@ -4,7 +4,7 @@
 #   bash benchmarks/gpu/run.sh [--dry] [--out DIR] PART [PART...]
 #
 # Parts: learn-ours learn-brax throughput throughput-{a,b,c,d,ab,cd,bd,abd} fig3 fig3-baseline
-#        fig3-episodic fig3-rules fig3-learnability fig3-novelty fig3-chunks fig4-halfcheetah micro
+#        fig3-episodic fig3-rules fig3-learnability fig3-novelty fig3-keep fig3-chunks fig4-halfcheetah micro
 #        (python benchmarks/gpu/parts.py describes each)
 # On the GPU machine: installs .whl/ (carried) into /tmp/site, puts the orbax stand-in first on PYTHONPATH,
 # prints `nvidia-smi -L` and the JAX device, runs the parts in order before the call's deadline, and

@@ -91,7 +91,7 @@ FIGURES = {
     "fig3_rules",
     "Thrower, PPO: start rules beyond the paper (Figure 3 protocol)",
     "eval_any_success",
-    (("PPO", ("fig3_thrower_ppo_learnability", "fig3_thrower_ppo_novelty")),),
+    (("PPO", ("fig3_thrower_ppo_learnability", "fig3_thrower_ppo_novelty", "fig3_thrower_ppo_learnability_keep")),),
     hit_within=50_000,
   ),
   # Not a paper figure: Figure 2's protocol where the goal is rare (FetchReach at a 3 cm goal radius, the

@@ -17,7 +17,16 @@ the agent always or never solves. A state not tried yet scores 1/4, the highest,
 It reads only what the env reports, no TD error, so it runs the same under our agents and under Brax's
 trainers (`brax_starts.wrap_env_fn`), which give the env none. States are stored as the flat rule stores
 them: every `store_every`-th visited state, from the agent's rollout or (under Brax) at each step.
-A try counts only while its slot still holds the state the episode began at (`flat_buffer.current`).
+A try counts only while its slot still holds the state the episode began at (`flat_buffer.current`; with
+`learn_keep`, the slot's own write stamp).
+
+**Keeping what was solved** (`learn_keep`, default 0: a plain FIFO). A FIFO forgets a state by age alone: on
+Figure 3's Thrower a rollout writes 500 states into 4,096 slots, so a state lives ~8 rollouts, and the few
+stored just before a rare lucky throw are overwritten before a draw ever tries them (docs/rules.md). With
+`learn_keep` = k, up to round(k x capacity) slots (never more than capacity minus the write) are protected: the
+stored states solved at least once and not dropped, the most learnable first (p(1-p), then p). A write fills
+the empty slots first, then the oldest unprotected ones (`kept_slots`), so a protected state stays until it
+is dropped (always solved after `learn_min_tries`) or more learnable states outrank it.
 
 **When the draw is re-ranked** (`learn_rescore`): ranking sorts all `capacity` scores, ~1.5 ms a step for
 4,096 slots and 2 seeds on a 2-core CPU, about a third of the demo's training step, where draws happen at
@@ -31,6 +40,7 @@ wrapper stores a state at every step), so under `brax_starts.wrap_env_fn` the ru
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from mjx_starts.rules.scored import ScoredStarts
@@ -47,15 +57,48 @@ class LearnabilityStarts(ScoredStarts):
       "stamp": jnp.zeros(c, jnp.int32),  # `clock` at the slot's last update (written or tried)
       "clock": jnp.zeros((), jnp.int32),  # record steps so far
       **({"probs": jnp.zeros(c, jnp.float32)} if self.per_rollout else {}),  # the draw, as of the last write
+      **({"written_at": jnp.zeros(c, jnp.int32)} if self.keeps else {}),  # the FIFO's `writes` after each slot's write
     }
 
   @property
   def per_rollout(self) -> bool:
     return self.cfg.learn_rescore == "rollout"
 
+  @property
+  def keeps(self) -> bool:
+    return self.cfg.learn_keep > 0
+
   def store(self, buf, items, priorities=None):
-    buf = super().store(buf, items, priorities)
+    buf = self._store_keeping(buf, items) if self.keeps else super().store(buf, items, priorities)
     return {**buf, "probs": self.probabilities(buf)} if self.per_rollout else buf
+
+  def _store_keeping(self, buf, items):
+    """Write `items` [B] into `kept_slots` (module docstring): the FIFO's count and writes advance as a FIFO's
+    would, each written slot is stamped with the writes after it."""
+    c = self.cfg.capacity
+    b = jax.tree.leaves(items)[0].shape[0]
+    if b > c:  # only the last `capacity` survive, as in the FIFO
+      items, b = jax.tree.map(lambda x: x[b - c :], items), c
+    flat = buf["flat"]
+    keep = min(round(self.cfg.learn_keep * c), c - b)
+    slots = kept_slots(
+      buf["tries"], buf["wins"], buf["written_at"], flat.count, b, keep=keep, min_tries=self.cfg.learn_min_tries
+    )
+    writes = flat.writes + jnp.int32(b)
+    flat = flat.replace(
+      items=jax.tree.map(lambda x, y: x.at[slots].set(y.astype(x.dtype), unique_indices=True), flat.items, items),
+      pos=(flat.pos + b) % c,
+      count=jnp.minimum(flat.count + b, c),
+      writes=writes,
+    )
+    side = self.written(buf, slots, items, 0)
+    return {**buf, **side, "written_at": buf["written_at"].at[slots].set(writes), "flat": flat}
+
+  def _current(self, buf, idx, sampled_at):
+    """Whether slot `idx` still holds what it held at `sampled_at` (the FIFO's writes when it was drawn)."""
+    if self.keeps:
+      return buf["written_at"][idx] <= sampled_at
+    return self.buffer.current(buf["flat"], idx, sampled_at)
 
   def draw_probabilities(self, buf):
     return buf["probs"] if self.per_rollout else self.probabilities(buf)
@@ -72,7 +115,7 @@ class LearnabilityStarts(ScoredStarts):
   def outcome(self, state, done, success, buf):
     o = state.origin
     valid = done & state.from_buffer & (o.index >= 0)
-    valid &= self.buffer.current(buf["flat"], jnp.maximum(o.index, 0), o.sampled_at)
+    valid &= self._current(buf, jnp.maximum(o.index, 0), o.sampled_at)
     idx = jnp.where(valid, o.index, self.cfg.capacity)  # out of range: dropped by the scatter
     win = jnp.where(valid, success, 0.0).astype(jnp.float32)
     clock = buf["clock"] + 1
@@ -114,6 +157,24 @@ class LearnabilityStarts(ScoredStarts):
 
 def _dropped(tries, wins, min_tries: int):
   return (tries >= min_tries) & ((wins == 0) | (wins == tries))
+
+
+def kept_slots(tries, wins, written_at, count, b: int, *, keep: int, min_tries: int):
+  """The `b` (static) slots [b] int32 a write of `learn_keep` fills, in the order it fills them: the empty ones
+  (index `count` on) first, then the filled ones by age (`written_at`, oldest first), leaving out the `keep`
+  (static) protected: the filled slots solved at least once and not dropped, the most learnable first (p(1-p),
+  ties by the higher p, then the lower index). Needs b <= capacity - keep."""
+  c = tries.shape[0]
+  idx = jnp.arange(c, dtype=jnp.int32)
+  filled = idx < count
+  p = wins / jnp.maximum(tries, 1.0)
+  candidate = filled & (wins > 0) & ~_dropped(tries, wins, min_tries)
+  protected = jnp.zeros(c, bool)
+  if keep > 0:
+    merit = jnp.where(candidate, p * (1.0 - p) + 1e-3 * p, -1.0)  # p(1-p) <= 1/4; then the higher p
+    protected = protected.at[jax.lax.top_k(merit, keep)[1]].set(True) & candidate
+  key = jnp.where(filled, written_at + jnp.where(protected, jnp.int32(2**30), 0), idx - c)
+  return jax.lax.top_k(-key, b)[1].astype(jnp.int32)
 
 
 def learnability_probabilities(

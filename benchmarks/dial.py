@@ -159,6 +159,21 @@ EXTRA_ARMS = tuple(
     (LEARNABILITY, "ratios=[0.6]", "starts.ratio_gate=success"),
     0.6,
   ),
+  # learnability sparing a quarter of its slots for states solved at least once (`learn_keep`, docs/rules.md)
+  Arm(
+    "ppo_learnability_40_keep",
+    "ppo",
+    "PPO learnability 40 % keep 0.25",
+    (LEARNABILITY, "ratios=[0.4]", "starts.learn_keep=0.25"),
+    0.4,
+  ),
+  Arm(
+    "ddpg_learnability_60_keep",
+    "ddpg",
+    "DDPG learnability 60 % keep 0.25",
+    (LEARNABILITY, "ratios=[0.6]", "starts.learn_keep=0.25"),
+    0.6,
+  ),
 )
 ARM = {a.name: a for a in ARMS + EXTRA_ARMS}
 # The dial's own five arms (the default sweep and the README's columns); the others (the learnability and

@@ -279,7 +279,10 @@ def _read_json(path: str) -> dict:
 
 # --- the figure and the table -------------------------------------------------------------------------
 def _line_label(cfg, ratio: float) -> str:
-  return f"{cfg.starts.buffer} {ratio:.0%}" if rules.get(cfg.starts.buffer).has_buffer else "baseline"
+  if not rules.get(cfg.starts.buffer).has_buffer:
+    return "baseline"
+  keep = f" keep {cfg.starts.learn_keep:g}" if cfg.starts.buffer == "learnability" and cfg.starts.learn_keep else ""
+  return f"{cfg.starts.buffer}{keep} {ratio:.0%}"
 
 
 def draw(fig: Figure, out: str) -> tuple[str, str, list[dict]]:

@@ -163,6 +163,11 @@ class Config:
 
   def __post_init__(self):
     schema.check(self, "starts")
+    if self.learn_keep and self.buffer != "learnability":
+      raise ValueError(
+        f"starts.learn_keep: got {self.learn_keep:g} with starts.buffer {self.buffer!r}; allowed: 0, or any share "
+        "in [0, 0.9] with starts.buffer 'learnability' (the only rule that keeps solved states)"
+      )
 
 
 @chex.dataclass(frozen=True)

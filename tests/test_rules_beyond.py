@@ -108,9 +108,9 @@ def test_learnability_per_rollout_draws_by_the_ranks_of_the_last_write():
 def test_kept_slots_fill_the_empty_then_the_oldest_and_spare_the_most_learnable_solved():
   tries = jnp.array([4.0, 4, 2, 4, 0, 3, 0, 0])
   wins = jnp.array([2.0, 4, 2, 0, 0, 1, 0, 0])  # p: 1/2, always (dropped), 1 in 2 tries, never (dropped), -, 1/3
-  written_at = jnp.array([3, 1, 2, 1, 2, 1, 0, 0], jnp.int32)
-  slots = lambda b, keep, count=6: np.asarray(  # noqa: E731
-    learnability.kept_slots(tries, wins, written_at, count, b, keep=keep, min_tries=4)
+  age = 4 - jnp.array([3, 1, 2, 1, 2, 1, 0, 0], jnp.int32)  # writes since each slot's own write
+  slots = lambda b, keep, count=6, age=age: np.asarray(  # noqa: E731
+    learnability.kept_slots(tries, wins, age, count, b, keep=keep, min_tries=4)
   ).tolist()
   assert slots(2, keep=2) == [6, 7]  # the empty slots first, in order
   # Candidates (solved once, not dropped): 0 (p 1/2), 5 (p 1/3), 2 (p 1, 2 tries); keep 2 spares 0 and 5.
@@ -118,6 +118,11 @@ def test_kept_slots_fill_the_empty_then_the_oldest_and_spare_the_most_learnable_
   assert slots(6, keep=2, count=8) == [6, 7, 1, 3, 2, 4]
   assert slots(6, keep=1, count=8) == [6, 7, 1, 3, 5, 2]  # keep 1 spares slot 0 alone: 5 goes by its age
   assert slots(8, keep=0, count=8) == [6, 7, 1, 3, 5, 2, 4, 0]  # keep 0: every slot by age
+  # p(1-p) ties (1/3 and 2/3): the higher p is kept
+  tie = learnability.kept_slots(
+    jnp.array([3.0, 3]), jnp.array([1.0, 2]), jnp.array([5, 1], jnp.int32), 2, 1, keep=1, min_tries=4
+  )
+  assert np.asarray(tie).tolist() == [0]  # slot 1 (p 2/3) kept although slot 0 is older and protected second
 
 
 def test_learnability_keeps_a_solved_state_a_fifo_would_overwrite():
@@ -139,6 +144,47 @@ def test_learnability_keeps_a_solved_state_a_fifo_would_overwrite():
       assert int(buf["flat"].count) == 8 and int(buf["flat"].writes) == 32
       assert float(buf["tries"][2]) == 2.0 and float(buf["probs"][2]) > 0  # its counts kept, still drawn
   assert kept == {0.0: (7.0, False), 0.25: (1.0, True)}  # the FIFO: slots 0-3 took writes 3, 5 and 7
+
+
+def test_learn_keep_stamps_slots_so_a_draw_from_an_overwritten_one_is_not_counted_also_across_the_wrap():
+  """learn_keep's write stamps: a slot drawn and then overwritten is no longer current, so the episode begun there
+  is not counted; one drawn after its write (or not overwritten since) is. The same when the write counter wraps
+  past int32's end (stamps are compared as differences)."""
+  cfg = restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_min_tries=3, learn_keep=0.25)
+  rule = restarts.make(cfg, envs.make("point_mass"), 4).rule
+  example = {"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)}
+  write = lambda i: {"snap": {"x": jnp.full((4, 2), float(i))}, "t": jnp.zeros(4, jnp.int32)}  # noqa: E731
+  for offset in (0, 2**31 - 9):  # 8 writes after the first two, the counter passes 2**31 - 1
+    buf = rule.store(rule.store(rule.init_buffer(example), write(1)), write(2))
+    shift = jnp.int32(offset)  # int32 sums wrap: the next write takes the counter past 2**31 - 1
+    buf = {
+      **buf,
+      "written_at": buf["written_at"] + shift,
+      "flat": buf["flat"].replace(writes=buf["flat"].writes + shift),
+    }
+    drawn_at = buf["flat"].writes  # every slot drawn now
+    buf = rule.store(buf, write(3))  # overwrites slots 0-3 (the oldest; none protected)
+    current = [bool(rule._current(buf, jnp.int32(i), drawn_at)) for i in range(8)]
+    assert current == [False] * 4 + [True] * 4, offset
+    assert [bool(rule._current(buf, jnp.int32(i), buf["flat"].writes)) for i in range(8)] == [True] * 8
+    assert np.asarray(buf["flat"].items["snap"]["x"][:, 0]).tolist() == [3.0] * 4 + [2.0] * 4
+
+
+def test_learn_keep_counts_writes_of_a_batch_larger_than_the_buffer_as_the_fifo_does():
+  cfgs = [restarts.Config(buffer="learnability", ratio=0.5, capacity=8, learn_keep=k) for k in (0.0, 0.25)]
+  example = {"snap": {"x": jnp.zeros(2)}, "t": jnp.zeros((), jnp.int32)}
+  big = {"snap": {"x": jnp.arange(40.0).reshape(20, 2)}, "t": jnp.zeros(20, jnp.int32)}
+  out = []
+  for cfg in cfgs:
+    rule = restarts.make(cfg, envs.make("point_mass"), 4).rule
+    flat = rule.store(rule.init_buffer(example), big)["flat"]
+    out.append((int(flat.writes), int(flat.count), sorted(np.asarray(flat.items["snap"]["x"][:, 0]).tolist())))
+  assert out[0] == out[1] == (20, 8, [24.0, 26.0, 28.0, 30.0, 32.0, 34.0, 36.0, 38.0])  # the last 8 survive
+
+
+def test_learn_keep_is_refused_for_rules_that_do_not_keep():
+  with pytest.raises(ValueError, match="starts.learn_keep: got 0.25 with starts.buffer 'flat'; allowed"):
+    restarts.Config(buffer="flat", ratio=0.5, learn_keep=0.25)
 
 
 def test_learnability_under_brax_ranks_at_every_step():

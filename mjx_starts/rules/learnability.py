@@ -76,19 +76,18 @@ class LearnabilityStarts(ScoredStarts):
     """Write `items` [B] into `kept_slots` (module docstring): the FIFO's count and writes advance as a FIFO's
     would, each written slot is stamped with the writes after it."""
     c = self.cfg.capacity
-    b = jax.tree.leaves(items)[0].shape[0]
-    if b > c:  # only the last `capacity` survive, as in the FIFO
-      items, b = jax.tree.map(lambda x: x[b - c :], items), c
+    batch = jax.tree.leaves(items)[0].shape[0]
+    b = min(batch, c)  # only the last `capacity` survive, as in the FIFO
+    items = jax.tree.map(lambda x: x[batch - b :], items)
     flat = buf["flat"]
     keep = min(round(self.cfg.learn_keep * c), c - b)
-    slots = kept_slots(
-      buf["tries"], buf["wins"], buf["written_at"], flat.count, b, keep=keep, min_tries=self.cfg.learn_min_tries
-    )
-    writes = flat.writes + jnp.int32(b)
+    age = flat.writes - buf["written_at"]  # writes since each slot's own (int32 differences wrap exactly)
+    slots = kept_slots(buf["tries"], buf["wins"], age, flat.count, b, keep=keep, min_tries=self.cfg.learn_min_tries)
+    writes = flat.writes + jnp.int32(batch)
     flat = flat.replace(
       items=jax.tree.map(lambda x, y: x.at[slots].set(y.astype(x.dtype), unique_indices=True), flat.items, items),
-      pos=(flat.pos + b) % c,
-      count=jnp.minimum(flat.count + b, c),
+      pos=(flat.pos + batch) % c,
+      count=jnp.minimum(flat.count + batch, c),
       writes=writes,
     )
     side = self.written(buf, slots, items, 0)
@@ -96,8 +95,9 @@ class LearnabilityStarts(ScoredStarts):
 
   def _current(self, buf, idx, sampled_at):
     """Whether slot `idx` still holds what it held at `sampled_at` (the FIFO's writes when it was drawn)."""
-    if self.keeps:
-      return buf["written_at"][idx] <= sampled_at
+    if self.keeps:  # not rewritten since: the slot's write is at least as old as the draw (wrap-safe differences)
+      writes = buf["flat"].writes
+      return (writes - buf["written_at"][idx]) >= (writes - sampled_at)
     return self.buffer.current(buf["flat"], idx, sampled_at)
 
   def draw_probabilities(self, buf):
@@ -159,11 +159,12 @@ def _dropped(tries, wins, min_tries: int):
   return (tries >= min_tries) & ((wins == 0) | (wins == tries))
 
 
-def kept_slots(tries, wins, written_at, count, b: int, *, keep: int, min_tries: int):
+def kept_slots(tries, wins, age, count, b: int, *, keep: int, min_tries: int):
   """The `b` (static) slots [b] int32 a write of `learn_keep` fills, in the order it fills them: the empty ones
-  (index `count` on) first, then the filled ones by age (`written_at`, oldest first), leaving out the `keep`
-  (static) protected: the filled slots solved at least once and not dropped, the most learnable first (p(1-p),
-  ties by the higher p, then the lower index). Needs b <= capacity - keep."""
+  (index `count` on) first, then the filled ones by `age` (writes since each slot's own write, oldest first, then
+  the lower index), leaving out the `keep` (static) protected: the filled slots solved at least once and not
+  dropped, the most learnable first (the higher p(1-p), then the higher p, then the lower index). Needs
+  b <= capacity - keep."""
   c = tries.shape[0]
   idx = jnp.arange(c, dtype=jnp.int32)
   filled = idx < count
@@ -171,10 +172,11 @@ def kept_slots(tries, wins, written_at, count, b: int, *, keep: int, min_tries: 
   candidate = filled & (wins > 0) & ~_dropped(tries, wins, min_tries)
   protected = jnp.zeros(c, bool)
   if keep > 0:
-    merit = jnp.where(candidate, p * (1.0 - p) + 1e-3 * p, -1.0)  # p(1-p) <= 1/4; then the higher p
-    protected = protected.at[jax.lax.top_k(merit, keep)[1]].set(True) & candidate
-  key = jnp.where(filled, written_at + jnp.where(protected, jnp.int32(2**30), 0), idx - c)
-  return jax.lax.top_k(-key, b)[1].astype(jnp.int32)
+    best_first = ((~candidate).astype(jnp.int32), -p * (1.0 - p), -p, idx)  # sorted lexicographically
+    protected = protected.at[jax.lax.sort(best_first, num_keys=4)[3][:keep]].set(True) & candidate
+  band = jnp.where(filled, jnp.where(protected, 2, 1), 0)  # 0 empty, 1 overwritable, 2 protected
+  fill_first = (band, jnp.where(filled, -age, 0), idx)  # the band, then the oldest, then the lower index
+  return jax.lax.sort(fill_first, num_keys=3)[2][:b].astype(jnp.int32)
 
 
 def learnability_probabilities(

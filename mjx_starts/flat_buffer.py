@@ -33,6 +33,7 @@ __all__ = [
   "validate_flat_args",
   "flat_init",
   "flat_add",
+  "flat_write",
   "flat_sample",
   "flat_update_priorities",
   "flat_current",
@@ -130,20 +131,27 @@ def flat_add(state: FlatState, items: PyTree, priorities=None, *, capacity: int,
     if priorities is not None:
       priorities = jnp.asarray(priorities)[skip:]
   k = b - skip
-  new_items = jax.tree.map(
-    lambda buf, x: buf.at[slots].set(x.astype(buf.dtype), unique_indices=True), state.items, items
-  )
-  state = state.replace(
-    items=new_items,
-    pos=(state.pos + b) % capacity,
-    count=jnp.minimum(state.count + b, capacity),
-    writes=state.writes + jnp.int32(b),
-  )
+  state = flat_write(state, items, slots, b, capacity=capacity)
   if state.tree is None:
     return state
   p = jnp.broadcast_to(state.max_priority, (k,)) if priorities is None else priority(jnp.reshape(priorities, (k,)))
   return state.replace(
     tree=sum_tree.set(state.tree, slots, p), max_priority=jnp.maximum(state.max_priority, jnp.max(p))
+  )
+
+
+def flat_write(state: FlatState, items: PyTree, slots, b: int, *, capacity: int) -> FlatState:
+  """Write ``items`` (leaves [k, ...]) into the distinct ``slots`` [k] and advance ``pos``, ``count`` and
+  ``writes`` by ``b`` (static), the whole batch of an add, the ``b - k`` it overwrote within itself included:
+  `flat_add`'s write, which a rule that chooses its own slots (learnability's ``learn_keep``) shares."""
+  new_items = jax.tree.map(
+    lambda buf, x: buf.at[slots].set(x.astype(buf.dtype), unique_indices=True), state.items, items
+  )
+  return state.replace(
+    items=new_items,
+    pos=(state.pos + b) % capacity,
+    count=jnp.minimum(state.count + b, capacity),
+    writes=state.writes + jnp.int32(b),
   )
 
 

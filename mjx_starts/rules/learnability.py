@@ -43,6 +43,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from mjx_starts import flat_buffer
 from mjx_starts.rules.scored import ScoredStarts
 
 
@@ -83,15 +84,9 @@ class LearnabilityStarts(ScoredStarts):
     keep = min(round(self.cfg.learn_keep * c), c - b)
     age = flat.writes - buf["written_at"]  # writes since each slot's own (int32 differences wrap exactly)
     slots = kept_slots(buf["tries"], buf["wins"], age, flat.count, b, keep=keep, min_tries=self.cfg.learn_min_tries)
-    writes = flat.writes + jnp.int32(batch)
-    flat = flat.replace(
-      items=jax.tree.map(lambda x, y: x.at[slots].set(y.astype(x.dtype), unique_indices=True), flat.items, items),
-      pos=(flat.pos + batch) % c,
-      count=jnp.minimum(flat.count + batch, c),
-      writes=writes,
-    )
+    flat = flat_buffer.flat_write(flat, items, slots, batch, capacity=c)
     side = self.written(buf, slots, items, 0)
-    return {**buf, **side, "written_at": buf["written_at"].at[slots].set(writes), "flat": flat}
+    return {**buf, **side, "written_at": buf["written_at"].at[slots].set(flat.writes), "flat": flat}
 
   def _current(self, buf, idx, sampled_at):
     """Whether slot `idx` still holds what it held at `sampled_at` (the FIFO's writes when it was drawn)."""
